@@ -1,0 +1,136 @@
+"""The ``hrm-opt`` command line.
+
+Exit status: 0 success, 1 a solve (or check) that did not succeed, 2 bad input.
+User mistakes print one line on stderr and never a traceback. Library code does
+not print; this module decides what the user sees.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+
+from hrm_opt._version import __version__
+from hrm_opt.exceptions import BadInputError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+def _finite(kind: str, positive: bool = False, nonneg: bool = False) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{kind} must be a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{kind} must be finite, got {text!r}")
+        if positive and value <= 0:
+            raise argparse.ArgumentTypeError(f"{kind} must be positive, got {text!r}")
+        if nonneg and value < 0:
+            raise argparse.ArgumentTypeError(f"{kind} must not be negative, got {text!r}")
+        return value
+
+    parse.__name__ = kind
+    return parse
+
+
+# ---------------------------------------------------------------- model info
+def _cmd_model_info(args) -> int:
+    from hrm_opt.robot import HRM
+
+    robot = HRM.from_urdf(args.urdf)
+    info = robot.info()
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return EXIT_OK
+    print(f"model        {info['name']}  ({info['source']})")
+    n_uj = info["universal_joints"]
+    platform = f" (2 platform + 2 x {n_uj} arm)" if info["platform"] else ""
+    print(f"DOF          {info['dof']}{platform}")
+    print(f"univ. joints {info['universal_joints']}")
+    ll = info["link_length_m"]
+    ll_text = f"{ll * 1000:.2f} mm" if isinstance(ll, float) else ", ".join(f"{x:.4f}" for x in ll)
+    print(f"link length  {ll_text}")
+    print(f"link radius  {info['link_radius_m'] * 1000:.2f} mm")
+    print(f"arm length   {info['arm_length_m'] * 1000:.2f} mm")
+    bends = sorted(set(info["max_bend_deg"]))
+    print(f"max bend     {', '.join(f'{b:.1f}' for b in bends)} deg")
+    print("joint limits")
+    for name, (lo, hi) in info["joint_limits"].items():
+        if name.startswith("base_travel"):
+            print(f"  {name:<12} [{lo:+.3f}, {hi:+.3f}] m")
+        else:
+            print(f"  {name:<12} [{math.degrees(lo):+.1f}, {math.degrees(hi):+.1f}] deg")
+    tip = info["tip_at_zero_m"]
+    print(f"tip at q=0   ({tip[0]:.4f}, {tip[1]:.4f}, {tip[2]:.4f}) m")
+    return EXIT_OK
+
+
+def _help(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``hrm-opt`` (subcommands register themselves here)."""
+    parser = _Parser(
+        prog="hrm-opt",
+        description="Motion planning and optimisation for hyper-redundant manipulators.",
+    )
+    parser.add_argument("--version", action="version", version=f"hrm-opt {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    model = sub.add_parser("model", help="inspect robot models")
+    model_sub = model.add_subparsers(dest="model_command", parser_class=_Parser)
+    model.set_defaults(func=lambda args: _help(model))
+    info = model_sub.add_parser("info", help="DOF, link length/radius, limits, tip at zero")
+    info.add_argument("urdf", help="URDF file")
+    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.set_defaults(func=_cmd_model_info)
+
+    for register in _REGISTRY:
+        register(sub)
+    return parser
+
+
+#: Functions ``register(subparsers)`` adding further subcommands.
+_REGISTRY: list[Callable] = []
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``hrm-opt`` console script; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        func = getattr(args, "func", None)
+        if func is None:
+            parser.print_help(sys.stderr)
+            return EXIT_BAD_INPUT
+        return int(func(args))
+    except _UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BadInputError as exc:
+        print(f"hrm-opt: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("hrm-opt: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,46 @@
+"""Exception hierarchy of hrm_opt.
+
+Every error the toolbox raises on purpose derives from :class:`HrmOptError`, so a
+user catches one family. Messages say what is wrong and how to fix it: the file,
+the field, the valid choices.
+"""
+
+from __future__ import annotations
+
+
+class HrmOptError(Exception):
+    """Root of all hrm_opt errors."""
+
+
+class BadInputError(HrmOptError, ValueError):
+    """User input (file, field, argument) is malformed or out of range.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, in one line.
+    source : str, optional
+        The file (or other origin) the input came from.
+    field : str, optional
+        The dotted name of the offending field.
+    """
+
+    def __init__(self, message: str, *, source: str | None = None, field: str | None = None):
+        self.source = source
+        self.field = field
+        self.reason = message
+        parts = []
+        if source:
+            parts.append(str(source))
+        if field:
+            parts.append(f"field '{field}'")
+        prefix = ": ".join(parts)
+        super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class UnsupportedModelError(BadInputError):
+    """A robot model (URDF) is not a chain of universal joints hrm_opt can handle."""
+
+
+class SolverError(HrmOptError, RuntimeError):
+    """A numerical solver failed in a way that cannot be reported as a result."""

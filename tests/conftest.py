@@ -1,0 +1,29 @@
+"""Shared fixtures: the repository's own models, loaded once per session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from hrm_opt.robot import HRM
+
+ROOT = Path(__file__).resolve().parents[1]
+URDF_DIR = ROOT / "models" / "urdf"
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture(scope="session")
+def hrm16() -> HRM:
+    return HRM.from_urdf(URDF_DIR / "hrm16.urdf")
+
+
+@pytest.fixture(scope="session")
+def hrm18() -> HRM:
+    return HRM.from_urdf(URDF_DIR / "hrm18.urdf")
+
+
+@pytest.fixture(scope="session", params=["hrm16.urdf", "hrm18.urdf"])
+def any_robot(request) -> HRM:
+    # a non-trivial base pose so world/base frames are not accidentally equal
+    return HRM.from_urdf(URDF_DIR / request.param, base_position=(0.3, -0.2, 0.1), base_yaw=0.4)

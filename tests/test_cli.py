@@ -1,0 +1,67 @@
+"""The hrm-opt command line: output, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hrm_opt import __version__
+
+from .conftest import DATA, URDF_DIR
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "hrm_opt.cli", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_version():
+    proc = run("--version")
+    assert proc.returncode == 0
+    assert __version__ in proc.stdout
+
+
+def test_model_info_text():
+    proc = run("model", "info", str(URDF_DIR / "hrm16.urdf"))
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "DOF          16" in out
+    assert "128.50 mm" in out and "50.00 mm" in out
+    assert "(1.0280, 0.0000, 0.0000) m" in out
+    assert "u8_z" in out
+
+
+def test_model_info_json():
+    proc = run("model", "info", "--json", str(URDF_DIR / "hrm18.urdf"))
+    assert proc.returncode == 0, proc.stderr
+    info = json.loads(proc.stdout)
+    assert info["dof"] == 18 and info["platform"] is True
+    assert info["tip_at_zero_m"] == pytest.approx([1.028, 0, 0])
+
+
+@pytest.mark.parametrize(
+    ("path", "needle"),
+    [
+        (DATA / "malformed.urdf", "not a valid URDF"),
+        (DATA / "nonexistent.urdf", "not found"),
+        (DATA / "arm6dof.urdf", "not a chain of universal joints"),
+    ],
+)
+def test_bad_urdf_one_line_exit_2(path, needle):
+    proc = run("model", "info", str(path))
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert needle in lines[0] and str(path.name) in lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+def test_usage_errors_exit_2():
+    proc = run("model", "info")
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert run("nonsense").returncode == 2
