@@ -281,10 +281,33 @@ class HRM:
             if frame.parentJoint == 0 and frame.name != "universe":
                 frame.placement = base * frame.placement
                 model.frames[i] = frame
-        for geom in collision.geometryObjects:
+        objects = collision.geometryObjects
+        for i in range(len(objects)):
+            geom = objects[i]
             if geom.parentJoint == 0:
                 geom.placement = base * geom.placement
-        return cls(model, collision, tip_frame=tip_frame, link_radius=link_radius, source=str(path))
+        robot = cls(
+            model, collision, tip_frame=tip_frame, link_radius=link_radius, source=str(path)
+        )
+        if link_radius is not None:
+            robot._set_collision_radius(float(link_radius))
+        return robot
+
+    def _set_collision_radius(self, radius: float) -> None:
+        """Give the arm's cylinder and sphere collision shapes the radius ``radius`` [m]."""
+        import coal
+
+        arm_joints = {jid for uj in self.joints for jid in uj.joint_ids}
+        objects = self.collision_model.geometryObjects
+        for i in range(len(objects)):
+            geom = objects[i]  # indexing returns a reference
+            if geom.parentJoint not in arm_joints:
+                continue
+            shape = geom.geometry
+            if isinstance(shape, coal.Cylinder):
+                geom.geometry = coal.Cylinder(radius, 2.0 * shape.halfLength)
+            elif isinstance(shape, coal.Sphere):
+                geom.geometry = coal.Sphere(radius)
 
     def _fail(self, message: str) -> UnsupportedModelError:
         return UnsupportedModelError(

@@ -1,0 +1,319 @@
+"""The independent certifier: replay a motion and check it against the real geometry.
+
+The certifier takes any method's output - a node path or a sampled ``q`` trajectory -
+replays the follow-the-leader motion densely (base-travel step at most ``L_D/50``),
+puts the robot at every sample through Pinocchio forward kinematics, and measures the
+distance from every collision geometry of the URDF to every obstacle with coal
+(``pinocchio.computeDistances`` over a geometry model that holds both). It checks bends
+and joint limits from ``q``, the tip error at the goal, and how far the links deviate
+from the node polyline.
+
+It shares no code path with the planners' collision tests: it never imports the 3DSE
+module or any method, so a planner bug cannot hide behind a shared helper.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from hrm_opt.tracking import NodePath, SlidingWindow
+
+__all__ = ["Certificate", "Certifier", "certify_path", "certify_trajectory"]
+
+
+@dataclass
+class Certificate:
+    """The certifier's verdict on a motion.
+
+    Attributes
+    ----------
+    passed : bool
+        True when the motion is collision-free (clearance >= margin), within bend and
+        joint limits, and reaches the goal within tolerance.
+    failures : list of str
+        One line per failed check (empty when passed).
+    status : str
+        ``"success"``, ``"collision"`` or ``"infeasible"`` (limits or goal missed).
+    min_clearance_m : float
+        Smallest signed distance between the robot and any obstacle over all samples [m].
+    clearance_link, clearance_obstacle : str
+        The robot geometry and the obstacle of that closest pair.
+    clearance_at : float
+        Where it happens: base travel ``d_B`` [m] (or sample index for scans).
+    clearance_points : list
+        The two closest points ``[[x, y, z] robot, [x, y, z] obstacle]`` [m].
+    max_bend_deg : float
+        Largest bend of any universal joint over the motion [deg].
+    bend_limit_deg : float
+        Smallest bend limit of the robot [deg].
+    limit_violations : list of str
+        Joint-limit and bend-limit violations (first few).
+    tip_error_m : float
+        Distance of the tip from the goal at the end [m].
+    tip_path_length_m : float
+        Length of the path the tip travels [m].
+    deviation_m : float
+        Largest distance of a point of any link's centreline from the node polyline [m].
+    samples : int
+        Number of configurations checked.
+    step_m : float
+        Largest base-travel step between samples [m].
+    max_point_motion_m : float
+        Largest displacement of any joint centre between consecutive samples [m]; the
+        sampled clearance is exact at the samples and can be lower between them by at
+        most this much.
+    time_s : float
+        Time spent certifying [s].
+    """
+
+    passed: bool
+    failures: list = field(default_factory=list)
+    status: str = "success"
+    min_clearance_m: float = math.inf
+    clearance_link: str = ""
+    clearance_obstacle: str = ""
+    clearance_at: float = float("nan")
+    clearance_points: list = field(default_factory=list)
+    max_bend_deg: float = 0.0
+    bend_limit_deg: float = 0.0
+    limit_violations: list = field(default_factory=list)
+    tip_error_m: float = float("nan")
+    tip_path_length_m: float = 0.0
+    deviation_m: float = 0.0
+    samples: int = 0
+    step_m: float = 0.0
+    max_point_motion_m: float = 0.0
+    time_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        for k, v in d.items():
+            if isinstance(v, float) and not math.isfinite(v):
+                d[k] = None if math.isnan(v) else (1e300 if v > 0 else -1e300)
+        return d
+
+
+def _point_polyline_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance ``(m,)`` of points ``(m, 3)`` to a polyline ``(n, 3)``."""
+    a, b = poly[:-1], poly[1:]
+    e = b - a
+    ee = np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
+    out = np.full(len(points), np.inf)
+    for start in range(0, len(points), 2048):
+        p = points[start : start + 2048, None, :]
+        t = np.clip(np.einsum("mij,ij->mi", p - a, e) / ee, 0.0, 1.0)
+        d = np.linalg.norm(p - (a + t[..., None] * e), axis=2)
+        out[start : start + 2048] = d.min(axis=1)
+    return out
+
+
+class Certifier:
+    """Checks motions of a problem's robot against its obstacles (build once, reuse).
+
+    Parameters
+    ----------
+    problem : Problem
+    margin : float
+        Required clearance [m] (default 0: touching is not allowed, any gap is).
+    """
+
+    def __init__(self, problem, margin: float = 0.0):
+        self.problem = problem
+        self.robot = problem.robot
+        self.margin = float(margin)
+        robot = self.robot
+        gm = pin.GeometryModel()
+        n_robot = 0
+        if robot.collision_model is not None:
+            for g in robot.collision_model.geometryObjects:
+                gm.addGeometryObject(pin.GeometryObject(g))
+                n_robot += 1
+        self.n_robot = n_robot
+        self.obstacle_names = []
+        for o in problem.scene.obstacles:
+            placement = pin.SE3(np.asarray(o.rotation), np.asarray(o.position))
+            gm.addGeometryObject(
+                pin.GeometryObject(f"obstacle:{o.name}", 0, placement, o.coal_geometry)
+            )
+            self.obstacle_names.append(o.name)
+        for i in range(n_robot):
+            for j in range(n_robot, n_robot + len(self.obstacle_names)):
+                gm.addCollisionPair(pin.CollisionPair(i, j))
+        self.geom_model = gm
+        self.geom_data = gm.createData()
+        self.model = robot.model
+        self.data = robot.model.createData()
+        self._pairs = [(cp.first, cp.second) for cp in gm.collisionPairs]
+
+    # ------------------------------------------------------------------ distances
+    def clearances(self, q) -> tuple[float, int, np.ndarray, np.ndarray]:
+        """Smallest robot-obstacle signed distance at one configuration.
+
+        Returns
+        -------
+        distance : float
+            [m], negative on penetration (``inf`` without obstacles).
+        pair : int
+            Index of the collision pair.
+        p_robot, p_obstacle : (3,) arrays
+            The closest points [m].
+        """
+        if not self._pairs:
+            return math.inf, -1, np.full(3, np.nan), np.full(3, np.nan)
+        pin.updateGeometryPlacements(self.model, self.data, self.geom_model, self.geom_data, q)
+        pin.computeDistances(self.model, self.data, self.geom_model, self.geom_data, q)
+        results = self.geom_data.distanceResults
+        d = np.fromiter((r.min_distance for r in results), float, len(results))
+        k = int(np.argmin(d))
+        dist = float(d[k])
+        if dist <= 1e-9:
+            # meshes (BVH) report 0 on contact: confirm with a collision query
+            pin.computeCollisions(self.model, self.data, self.geom_model, self.geom_data, q, False)
+            hit = [i for i, r in enumerate(self.geom_data.collisionResults) if r.isCollision()]
+            if hit and dist > 0:
+                dist, k = -1e-9, hit[0]
+        r = results[k]
+        return dist, k, np.array(r.getNearestPoint1()), np.array(r.getNearestPoint2())
+
+    def pair_names(self, k: int) -> tuple[str, str]:
+        i, j = self._pairs[k]
+        link = self.geom_model.geometryObjects[i].name
+        obstacle = self.obstacle_names[j - self.n_robot]
+        return link, obstacle
+
+    # ------------------------------------------------------------------ checks
+    def check(
+        self,
+        qs,
+        *,
+        at=None,
+        nodes_poly=None,
+        goal=None,
+        goal_tolerance=None,
+        tip_frame_samples=None,
+    ) -> Certificate:
+        """Certify a sampled motion.
+
+        Parameters
+        ----------
+        qs : (M, nq) array_like
+            Configurations along the motion.
+        at : (M,) array_like, optional
+            Their base travels ``d_B`` [m] (default: sample index).
+        nodes_poly : (n, 3) array_like, optional
+            The polyline the links should follow (for the deviation).
+        goal : (3,) array_like, optional
+            Goal of the tip [m]; checked at the last sample.
+        goal_tolerance : float, optional
+            Accepted tip error [m].
+        """
+        t0 = time.perf_counter()
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        at = np.arange(len(qs), dtype=float) if at is None else np.asarray(at, dtype=float)
+        robot = self.robot
+        failures: list[str] = []
+        if not np.all(np.isfinite(qs)):
+            cert = Certificate(
+                False, ["trajectory contains NaN or inf"], "infeasible", samples=len(qs)
+            )
+            cert.time_s = time.perf_counter() - t0
+            return cert
+
+        best = (math.inf, -1, None, None, float("nan"))
+        node_list = []
+        for q, a in zip(qs, at, strict=True):
+            d, k, p1, p2 = self.clearances(q)
+            if d < best[0]:
+                best = (d, k, p1, p2, float(a))
+            node_list.append(robot.nodes(q))
+        nodes = np.array(node_list)
+
+        cert = Certificate(passed=True, samples=len(qs))
+        cert.min_clearance_m = float(best[0])
+        if best[1] >= 0:
+            cert.clearance_link, cert.clearance_obstacle = self.pair_names(best[1])
+            cert.clearance_points = [best[2].tolist(), best[3].tolist()]
+            cert.clearance_at = best[4]
+        if best[0] < self.margin:
+            failures.append(
+                f"collision: {cert.clearance_link} vs obstacle '{cert.clearance_obstacle}' at "
+                f"d_B = {cert.clearance_at:.4f}: clearance {best[0] * 1000:.2f} mm < "
+                f"{self.margin * 1000:.2f} mm"
+            )
+
+        # bends and joint limits, from q
+        bends = np.array([robot.bend_angles(q) for q in qs])
+        cert.max_bend_deg = float(np.degrees(bends.max())) if bends.size else 0.0
+        cert.bend_limit_deg = float(np.degrees(robot.max_bend.min()))
+        violations = []
+        for q, a in zip(qs, at, strict=True):
+            for v in robot.limit_violations(q, tol=1e-7):
+                violations.append(f"{v} at {a:.4f}")
+                if len(violations) >= 5:
+                    break
+            if len(violations) >= 5:
+                break
+        cert.limit_violations = violations
+        if violations:
+            failures.append(f"limits: {violations[0]}")
+
+        tips = nodes[:, -1]
+        cert.tip_path_length_m = float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum())
+        if goal is not None:
+            cert.tip_error_m = float(np.linalg.norm(tips[-1] - np.asarray(goal, dtype=float)))
+            tol = goal_tolerance if goal_tolerance is not None else 0.005
+            if cert.tip_error_m > tol:
+                failures.append(
+                    f"goal missed: tip is {cert.tip_error_m * 1000:.2f} mm from the goal "
+                    f"(tolerance {tol * 1000:.2f} mm)"
+                )
+        if nodes_poly is not None and len(qs):
+            poly = np.asarray(nodes_poly, dtype=float)
+            s = np.linspace(0.0, 1.0, 9)[:, None]
+            pts = (nodes[:, :-1, None, :] * (1 - s) + nodes[:, 1:, None, :] * s).reshape(-1, 3)
+            cert.deviation_m = float(_point_polyline_distance(pts, poly).max())
+        if len(qs) > 1:
+            cert.step_m = float(np.abs(np.diff(at)).max())
+            cert.max_point_motion_m = float(np.linalg.norm(np.diff(nodes, axis=0), axis=2).max())
+
+        cert.failures = failures
+        cert.passed = not failures
+        if any(f.startswith("collision") for f in failures):
+            cert.status = "collision"
+        elif failures:
+            cert.status = "infeasible"
+        cert.time_s = time.perf_counter() - t0
+        return cert
+
+
+def certify_trajectory(problem, d, qs, nodes_poly=None, margin: float = 0.0) -> Certificate:
+    """Certify a traverse given as sampled ``q(d_B)``; see :meth:`Certifier.check`."""
+    task = problem.task
+    return Certifier(problem, margin).check(
+        qs, at=d, nodes_poly=nodes_poly, goal=task.goal, goal_tolerance=task.goal_tolerance
+    )
+
+
+def certify_path(problem, path: NodePath, margin: float = 0.0, step: float | None = None):
+    """Replay a node path with the sliding window and certify it.
+
+    Returns
+    -------
+    certificate : Certificate
+    d : (M,) array
+        Base travels of the samples [m].
+    qs : (M, nq) array
+        The replayed configurations.
+    """
+    window = SlidingWindow(problem.robot, path)
+    window.check_base_line()
+    d = window.samples(step)
+    qs = window.configurations(d)
+    poly = np.vstack([problem.robot.nodes(window.q0)[:-1], path.nodes])
+    cert = certify_trajectory(problem, d, qs, nodes_poly=poly, margin=margin)
+    return cert, d, qs

@@ -1,0 +1,87 @@
+"""Planning methods behind one interface, and :func:`solve`.
+
+Every method takes the same :class:`~hrm_opt.problem.Problem` and returns the same
+:class:`~hrm_opt.result.Result`, certified by the independent certifier. A new method
+is one module plus one entry in :data:`TRAVERSE_METHODS`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+import traceback
+
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.methods.base import PathPlan, finish_traverse, parse_options
+from hrm_opt.result import Result, Status
+
+__all__ = ["solve", "TRAVERSE_METHODS", "available_methods", "PathPlan", "parse_options"]
+
+log = logging.getLogger(__name__)
+
+
+def _inflation(problem, options, seed):
+    from hrm_opt.methods.inflation import solve_inflation
+
+    return solve_inflation(problem, options, seed)
+
+
+#: name -> callable(problem, options mapping, seed) -> PathPlan
+TRAVERSE_METHODS = {
+    "inflation": _inflation,
+}
+
+
+def available_methods(kind: str = "traverse") -> list[str]:
+    """Names of the methods for a task kind."""
+    return sorted(TRAVERSE_METHODS)
+
+
+def solve(problem, method: str, *, seed: int | None = None, options: dict | None = None) -> Result:
+    """Solve a problem with a method and certify the result.
+
+    Parameters
+    ----------
+    problem : Problem
+    method : str
+        One of :func:`available_methods`.
+    seed : int, optional
+        Random seed (default: the problem's reference seed, else 0).
+    options : dict, optional
+        Method options; default the problem's ``[methods.<method>]`` table.
+
+    Returns
+    -------
+    Result
+        Never raises for solver trouble: failures are statuses with a message.
+
+    Raises
+    ------
+    BadInputError
+        Unknown method name or invalid options (user mistakes).
+    """
+    methods = TRAVERSE_METHODS
+    if method not in methods:
+        raise BadInputError(
+            f"unknown method {method!r}; valid: {', '.join(sorted(methods))}", field="method"
+        )
+    if seed is None:
+        seed = int(getattr(problem.task.reference, "seed", 0) or 0)
+    opts = problem.method_options(method) if options is None else options
+    t0 = time.perf_counter()
+    try:
+        plan = methods[method](problem, opts, seed)
+        return finish_traverse(problem, method, plan, seed)
+    except BadInputError:
+        raise
+    except Exception as exc:  # a bug or a native failure: a result, not a crash
+        log.exception("method %s failed on %s", method, problem.name)
+        tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return Result(
+            problem=problem.name,
+            method=method,
+            status=Status.ERROR,
+            message=f"internal error: {tb}",
+            solve_time_s=time.perf_counter() - t0,
+            seed=seed,
+        )

@@ -1,0 +1,144 @@
+"""What every traverse method shares: options parsing, the plan, certification.
+
+A traverse method turns a :class:`~hrm_opt.problem.Problem` into a :class:`PathPlan`
+(node path or a failure with its reason); :func:`finish_traverse` replays the plan
+through the independent certifier and builds the :class:`~hrm_opt.result.Result`, so
+``success`` always means "the certifier passed".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hrm_opt.certifier import certify_path
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.result import Result, Status
+from hrm_opt.tracking import NodePath
+
+__all__ = ["PathPlan", "parse_options", "finish_traverse"]
+
+log = logging.getLogger(__name__)
+
+
+def parse_options(cls, mapping: dict | None, where: str):
+    """Build an options dataclass from a mapping, rejecting unknown keys and bad types.
+
+    Parameters
+    ----------
+    cls : dataclass type
+    mapping : dict or None
+    where : str
+        Dotted location for messages, e.g. ``"methods.geometric"``.
+    """
+    mapping = dict(mapping or {})
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(mapping) - set(fields))
+    if unknown:
+        raise BadInputError(
+            f"unknown option; valid options: {', '.join(sorted(fields))}",
+            field=f"{where}.{unknown[0]}",
+        )
+    defaults = cls()
+    values = {}
+    for key, value in mapping.items():
+        default = getattr(defaults, key)
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, int) and not isinstance(default, bool):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        elif isinstance(default, float) or default is None:
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            if ok:
+                value = float(value)
+                ok = np.isfinite(value)
+        elif isinstance(default, str):
+            ok = isinstance(value, str)
+        else:
+            ok = True
+        if not ok:
+            raise BadInputError(
+                f"has the wrong type or value {value!r} (default {default!r})",
+                field=f"{where}.{key}",
+            )
+        values[key] = value
+    try:
+        return cls(**values)
+    except (ValueError, BadInputError) as exc:
+        raise BadInputError(str(exc), field=where) from None
+
+
+@dataclass
+class PathPlan:
+    """A method's node path before certification, or why there is none.
+
+    Attributes
+    ----------
+    path : NodePath or None
+    status : Status
+        ``SUCCESS`` when a path was produced (the certifier decides the rest),
+        otherwise ``INFEASIBLE`` / ``FAILED`` / ``ERROR``.
+    message : str
+    solve_time_s : float
+        Method time excluding reference planning [s].
+    reference : (m, 3) array or None
+        The reference curve used [m].
+    timings, stats, metrics : dict
+    """
+
+    path: NodePath | None
+    status: Status = Status.SUCCESS
+    message: str = ""
+    solve_time_s: float = 0.0
+    reference: np.ndarray | None = None
+    timings: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+
+
+def finish_traverse(problem, method: str, plan: PathPlan, seed: int = 0) -> Result:
+    """Certify a plan and build the result (the only place ``success`` is decided)."""
+    result = Result(
+        problem=problem.name,
+        method=method,
+        status=plan.status,
+        message=plan.message,
+        solve_time_s=plan.solve_time_s,
+        timings=dict(plan.timings),
+        stats=dict(plan.stats),
+        metrics=dict(plan.metrics),
+        seed=seed,
+        reference=plan.reference,
+    )
+    result.timings.setdefault("solve_s", plan.solve_time_s)
+    if plan.path is None:
+        return result
+    path = plan.path
+    result.nodes = path.nodes
+    result.goal_fraction = path.goal_fraction
+    result.path_length_m = path.length
+    t0 = time.perf_counter()
+    try:
+        cert, d, qs = certify_path(problem, path)
+    except BadInputError as exc:
+        result.status = Status.INFEASIBLE
+        result.message = f"{plan.message}; cannot be tracked: {exc.reason}".lstrip("; ")
+        result.timings["certify_s"] = time.perf_counter() - t0
+        return result
+    result.timings["certify_s"] = time.perf_counter() - t0
+    result.d, result.q = d, qs
+    result.certificate = cert.to_dict()
+    result.min_clearance_m = cert.min_clearance_m
+    result.max_bend_deg = cert.max_bend_deg
+    if cert.passed:
+        result.status = Status.SUCCESS
+        result.message = plan.message or "certified"
+    else:
+        result.status = Status(cert.status)
+        note = "; ".join(cert.failures)
+        result.message = f"{plan.message}; certifier: {note}" if plan.message else note
+    return result
