@@ -320,7 +320,7 @@ class SlidingWindow:
         return out
 
     def samples(self, step: float | None = None) -> np.ndarray:
-        """Base travels from 0 to :attr:`travel_max`, ``step`` [m] apart at most (default L_D/50)."""
+        """Base travels from 0 to :attr:`travel_max`, at most ``step`` [m] apart (L_D/50)."""
         step = self.L / 50 if step is None else float(step)
         n = max(2, int(math.ceil(self.travel_max / step)) + 1)
         d = np.linspace(0.0, self.travel_max, n)
