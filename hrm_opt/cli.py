@@ -80,6 +80,45 @@ def _cmd_model_info(args) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- solve
+def _cmd_solve(args) -> int:
+    from hrm_opt.methods import solve
+    from hrm_opt.problem import load_problem
+
+    problem = load_problem(args.problem)
+    result = solve(problem, args.method, seed=args.seed)
+    cert = result.certificate or {}
+    print(f"problem      {problem.name}  ({problem.source})")
+    print(f"method       {result.method}  (seed {result.seed})")
+    print(f"status       {result.status.value}")
+    print(f"message      {result.message}")
+    if result.nodes is not None:
+        print(f"path length  {_mm(result.path_length_m)}  ({len(result.nodes) - 1} links)")
+    if cert:
+        where = (
+            f"  ({cert.get('clearance_link')} vs {cert.get('clearance_obstacle')} at "
+            f"d_B = {cert.get('clearance_at'):.3f} m)"
+            if cert.get("clearance_link")
+            else ""
+        )
+        print(f"clearance    {_mm(result.min_clearance_m)}{where}")
+        print(f"max bend     {result.max_bend_deg:.2f} deg (limit {cert.get('bend_limit_deg'):.1f})")
+        print(f"tip error    {_mm(cert.get('tip_error_m'))}")
+        print(f"deviation    {_mm(cert.get('deviation_m'))}")
+    times = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in result.timings.items())
+    print(f"solve time   {result.solve_time_s * 1000:.1f} ms  ({times})")
+    if args.json:
+        result.save(args.json)
+        print(f"result       {args.json}")
+    return EXIT_OK if result.success else EXIT_FAILED
+
+
+def _mm(x) -> str:
+    if x is None or not isinstance(x, int | float) or not math.isfinite(x):
+        return "n/a"
+    return f"{x * 1000:.2f} mm"
+
+
 def _help(parser: argparse.ArgumentParser) -> int:
     parser.print_help(sys.stderr)
     return EXIT_BAD_INPUT
@@ -101,6 +140,17 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("urdf", help="URDF file")
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
     info.set_defaults(func=_cmd_model_info)
+
+    from hrm_opt.methods import available_methods
+
+    solve_p = sub.add_parser("solve", help="solve a problem with a method, certified")
+    solve_p.add_argument("problem", help="problem file (TOML)")
+    solve_p.add_argument(
+        "--method", required=True, choices=available_methods(), help="planning method"
+    )
+    solve_p.add_argument("--seed", type=int, default=None, help="random seed")
+    solve_p.add_argument("--json", metavar="FILE", help="write the JSON result here")
+    solve_p.set_defaults(func=_cmd_solve)
 
     for register in _REGISTRY:
         register(sub)

@@ -83,6 +83,16 @@ class _NativeStderr:
         return False
 
 
+def _rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """``(M, 3, 3)`` rotations about one unit ``axis`` by ``angles`` (M,) [rad]."""
+    K = np.array(
+        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]]
+    )
+    s = np.sin(angles)[:, None, None]
+    c = np.cos(angles)[:, None, None]
+    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
+
+
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix of ``angle`` [rad] about the unit ``axis`` (Rodrigues)."""
     return pin.exp3(np.asarray(axis, dtype=float) * float(angle))
@@ -672,56 +682,86 @@ class HRM:
         P = np.asarray(nodes, dtype=float)
         if P.shape != (self.n_joints + 1, 3):
             raise BadInputError(f"nodes must have shape ({self.n_joints + 1}, 3), got {P.shape}")
-        if not np.all(np.isfinite(P)):
-            raise BadInputError("nodes contain NaN or inf")
-        q = self.neutral()
-        model = self.model
-        if self.has_platform:
-            jt, jy = self.platform_joint_ids
-            origin = model.jointPlacements[jt]
-            kind, axis = _joint_axis(model.joints[jt])
-            heading = origin.rotation @ axis
-            rel = P[0] - (
-                origin.translation + origin.rotation @ model.jointPlacements[jy].translation
-            )
-            travel = float(rel @ heading)
-            off = np.linalg.norm(rel - travel * heading)
-            if off > tol:
-                raise BadInputError(f"node P_0 is {off:.3g} m off the platform's line of travel")
-            q[model.joints[jt].idx_q] = travel
-            q[model.joints[jy].idx_q] = yaw
-        base = self.base_placement(q)
-        if np.linalg.norm(base.translation - P[0]) > tol:
-            raise BadInputError(
-                f"node P_0 is {np.linalg.norm(base.translation - P[0]):.3g} m from the arm base"
-            )
-        R = base.rotation
-        for uj in self.joints:
-            d = P[uj.index + 1] - P[uj.index]
-            length = np.linalg.norm(d)
-            if abs(length - uj.link_length) > tol:
-                raise BadInputError(
-                    f"link {uj.index + 1} is {length:.6g} m long, the model says "
-                    f"{uj.link_length:.6g} m"
-                )
-            dl = R.T @ (d / length)
-            A, E = uj.axis_first, uj.link_direction
-            s = uj.orientation_sign
-            along = float(dl @ A)
-            perp = dl - along * A
-            theta2 = math.atan2(s * along, float(np.linalg.norm(perp)))
-            theta1 = math.atan2(float(dl @ np.cross(A, E)), float(dl @ E))
-            q[uj.q_index[0]] = theta1
-            q[uj.q_index[1]] = theta2
-            R = R @ rotation_about(A, theta1) @ rotation_about(uj.axis_second, theta2)
-            R = R @ model.jointPlacements[uj.joint_ids[1]].rotation
-            if uj.index + 1 < self.n_joints:
-                nxt = self.joints[uj.index + 1]
-                R = R @ model.jointPlacements[nxt.joint_ids[0]].rotation
+        q = self.q_from_nodes_batch(P[None], yaw=yaw, tol=tol)[0]
         if strict:
             violations = self.limit_violations(q)
             if violations:
                 raise JointLimitError(violations, q)
+        return q
+
+    def q_from_nodes_batch(self, nodes, *, yaw: float = 0.0, tol: float = 1e-6) -> np.ndarray:
+        """Vectorised :meth:`q_from_nodes` for many node chains (never clipped, no limit check).
+
+        Parameters
+        ----------
+        nodes : (M, N+1, 3) array_like
+            ``M`` node chains, world [m].
+        yaw : float
+            Platform yaw [rad], the same for all chains.
+        tol : float
+            Tolerance on link lengths and on ``P_0`` [m].
+
+        Returns
+        -------
+        (M, nq) array
+        """
+        P = np.asarray(nodes, dtype=float)
+        if P.ndim != 3 or P.shape[1:] != (self.n_joints + 1, 3):
+            raise BadInputError(
+                f"nodes must have shape (M, {self.n_joints + 1}, 3), got {P.shape}"
+            )
+        if not np.all(np.isfinite(P)):
+            raise BadInputError("nodes contain NaN or inf")
+        M = len(P)
+        model = self.model
+        q = np.tile(self.neutral(), (M, 1))
+        if self.has_platform:
+            jt, jy = self.platform_joint_ids
+            origin = model.jointPlacements[jt]
+            _, axis = _joint_axis(model.joints[jt])
+            heading = origin.rotation @ axis
+            rel = P[:, 0] - (
+                origin.translation + origin.rotation @ model.jointPlacements[jy].translation
+            )
+            travel = rel @ heading
+            off = np.linalg.norm(rel - travel[:, None] * heading, axis=1)
+            if np.any(off > tol):
+                raise BadInputError(
+                    f"node P_0 is {off.max():.3g} m off the platform's line of travel"
+                )
+            q[:, model.joints[jt].idx_q] = travel
+            q[:, model.joints[jy].idx_q] = yaw
+        base = self.base_placement(q[0])
+        if self.has_platform:
+            base_pos = base.translation + (travel - travel[0])[:, None] * heading
+        else:
+            base_pos = np.tile(base.translation, (M, 1))
+        gap = np.linalg.norm(base_pos - P[:, 0], axis=1)
+        if np.any(gap > tol):
+            raise BadInputError(f"node P_0 is {gap.max():.3g} m from the arm base")
+        R = np.tile(base.rotation, (M, 1, 1))
+        for uj in self.joints:
+            d = P[:, uj.index + 1] - P[:, uj.index]
+            length = np.linalg.norm(d, axis=1)
+            bad = np.abs(length - uj.link_length) > tol
+            if np.any(bad):
+                raise BadInputError(
+                    f"link {uj.index + 1} is {length[bad][0]:.6g} m long, the model says "
+                    f"{uj.link_length:.6g} m"
+                )
+            dl = np.einsum("mji,mj->mi", R, d / length[:, None])  # R^T d
+            A, E = uj.axis_first, uj.link_direction
+            along = dl @ A
+            perp = dl - along[:, None] * A
+            theta2 = np.arctan2(uj.orientation_sign * along, np.linalg.norm(perp, axis=1))
+            theta1 = np.arctan2(dl @ np.cross(A, E), dl @ E)
+            q[:, uj.q_index[0]] = theta1
+            q[:, uj.q_index[1]] = theta2
+            R = R @ _rotations(A, theta1) @ _rotations(uj.axis_second, theta2)
+            R = R @ model.jointPlacements[uj.joint_ids[1]].rotation
+            if uj.index + 1 < self.n_joints:
+                nxt = self.joints[uj.index + 1]
+                R = R @ model.jointPlacements[nxt.joint_ids[0]].rotation
         return q
 
     # --------------------------------------------------------------- summary

@@ -431,7 +431,7 @@ class Mesh(Obstacle):
             bvh = coal.MeshLoader().load(str(path), np.full(3, float(scale)))
         except Exception as exc:  # coal raises its own exception types
             raise BadInputError(f"cannot read mesh ({exc})", source=str(path)) from None
-        v = np.array([bvh.vertices(i) for i in range(bvh.num_vertices)])
+        v = np.array(bvh.vertices(), dtype=float).reshape(-1, 3)
         f = np.array([[bvh.tri_indices(i)[k] for k in range(3)] for i in range(bvh.num_tris)])
         return cls.make(name, v, f, position, rotation, source=str(path), convex=convex)
 

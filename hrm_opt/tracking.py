@@ -313,11 +313,7 @@ class SlidingWindow:
 
         Not clipped: joint-limit violations are left for the certifier to report.
         """
-        nodes = self.nodes_at(d)
-        out = np.empty((len(nodes), self.robot.nq))
-        for i, P in enumerate(nodes):
-            out[i] = self.robot.q_from_nodes(P, yaw=self.yaw, strict=False, tol=1e-6)
-        return out
+        return self.robot.q_from_nodes_batch(self.nodes_at(d), yaw=self.yaw, tol=1e-6)
 
     def samples(self, step: float | None = None) -> np.ndarray:
         """Base travels from 0 to :attr:`travel_max`, at most ``step`` [m] apart (L_D/50)."""

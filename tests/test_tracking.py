@@ -1,0 +1,117 @@
+"""Discretisation (eq. 12) and the sliding window (eq. 13)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.tracking import NodePath, SlidingWindow, deflection_angles, discretize, polyline_length
+
+
+def _sine(start, length=0.95, amplitude=0.0833, wavelength=1.2, n=600):
+    s = np.linspace(0, length, n)
+    return np.column_stack([start[0] + s, amplitude * np.sin(2 * np.pi * s / wavelength), np.zeros(n)])
+
+
+def _point_polyline_distance(p, poly):
+    a, b = poly[:-1], poly[1:]
+    e = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, e) / np.einsum("ij,ij->i", e, e), 0, 1)
+    return np.min(np.linalg.norm(p - (a + t[:, None] * e), axis=1))
+
+
+def test_discretize_exact_spacing_on_the_curve(hrm18):
+    start = hrm18.nodes(hrm18.neutral())[-1]
+    curve = _sine(start)
+    path = discretize(curve, hrm18.link_length)
+    gaps = np.linalg.norm(np.diff(path.nodes, axis=0), axis=1)
+    np.testing.assert_allclose(gaps, hrm18.link_length, atol=1e-12)
+    for node in path.nodes[:-1]:
+        assert _point_polyline_distance(node, curve) < 1e-12
+    np.testing.assert_allclose(path.end, curve[-1], atol=1e-12)
+    assert 0 < path.goal_fraction <= 1
+    assert path.length == pytest.approx((path.k - 1 + path.goal_fraction) * hrm18.link_length)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.floats(0.05, 0.3),
+    st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)), min_size=2, max_size=6),
+)
+def test_discretize_property(link_length, pts):
+    curve = np.cumsum(np.vstack([[0, 0, 0], np.array(pts)]), axis=0)
+    if polyline_length(curve) < 1e-6 or np.any(np.linalg.norm(np.diff(curve, axis=0), axis=1) < 1e-6):
+        return
+    try:
+        path = discretize(curve, link_length)
+    except BadInputError:
+        return  # the end folded back inside the last sphere
+    gaps = np.linalg.norm(np.diff(path.nodes, axis=0), axis=1)
+    np.testing.assert_allclose(gaps, link_length, atol=1e-9)
+
+
+def test_deflection_angles():
+    nodes = np.array([[0, 0, 0], [1, 0, 0], [1 + math.cos(0.3), math.sin(0.3), 0]])
+    assert deflection_angles(nodes)[0] == pytest.approx(0.3)
+
+
+@pytest.fixture(scope="module")
+def window(hrm18):
+    start = hrm18.nodes(hrm18.neutral())[-1]
+    path = discretize(_sine(start), hrm18.link_length)
+    return SlidingWindow(hrm18, path)
+
+
+def test_link_lengths_preserved_at_every_window_fraction(window, hrm18):
+    d = np.linspace(0, window.travel_max, 997)
+    nodes = window.nodes_at(d)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(nodes, axis=1), axis=2), hrm18.link_length, atol=1e-9)
+
+
+def test_every_node_stays_on_the_polyline(window):
+    d = np.linspace(0, window.travel_max, 101)
+    for P in window.nodes_at(d):
+        for node in P:
+            assert _point_polyline_distance(node, window.track) < 1e-9
+
+
+def test_fk_of_q_puts_joint_centres_on_the_polyline(window, hrm18):
+    d = np.linspace(0, window.travel_max, 61)
+    qs = window.configurations(d)
+    for q, expected in zip(qs, window.nodes_at(d), strict=True):
+        fk = hrm18.nodes(q)
+        np.testing.assert_allclose(fk, expected, atol=1e-9)
+        for node in fk:
+            assert _point_polyline_distance(node, window.track) < 1e-9
+    np.testing.assert_allclose(qs[:, 0], d, atol=1e-12)  # the base travel is d_B
+
+
+def test_q_is_continuous(window):
+    d = np.linspace(0, window.travel_max, 4001)
+    qs = window.configurations(d)
+    step = np.abs(np.diff(qs, axis=0)).max()
+    assert step < 5 * (d[1] - d[0]) / window.L  # a fraction of a radian per link length
+
+
+def test_tip_reaches_the_end(window):
+    tip = window.nodes_at([window.travel_max])[0, -1]
+    np.testing.assert_allclose(tip, window.path.end, atol=1e-9)
+
+
+def test_base_line_violation_is_reported(hrm18):
+    start = hrm18.nodes(hrm18.neutral())[-1]
+    path = discretize(_sine(start, length=1.4), hrm18.link_length)
+    assert path.k > hrm18.n_joints
+    with pytest.raises(BadInputError, match="line of travel"):
+        SlidingWindow(hrm18, path).check_base_line()
+
+
+def test_window_needs_a_platform(hrm16):
+    path = NodePath(hrm16.nodes(hrm16.neutral())[-2:], hrm16.link_length)
+    with pytest.raises(BadInputError, match="platform"):
+        SlidingWindow(hrm16, path)
