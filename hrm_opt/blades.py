@@ -94,7 +94,11 @@ def _airfoil(spec: BladeSpec) -> tuple[np.ndarray, np.ndarray]:
     beta = np.linspace(0.0, math.pi, n)
     xc = 0.5 * (1.0 - np.cos(beta))  # cosine spacing, 0..1
     t = spec.thickness
-    yt = 5 * t * (0.2969 * np.sqrt(xc) - 0.1260 * xc - 0.3516 * xc**2 + 0.2843 * xc**3 - 0.1036 * xc**4)
+    yt = (
+        5
+        * t
+        * (0.2969 * np.sqrt(xc) - 0.1260 * xc - 0.3516 * xc**2 + 0.2843 * xc**3 - 0.1036 * xc**4)
+    )
     yt[-1] = 0.0  # closed trailing edge
     cam = math.radians(spec.camber_deg)
     if cam > 1e-9:
@@ -135,7 +139,9 @@ def blade_mesh(spec: BladeSpec, psi: float, axis_point) -> tuple[np.ndarray, np.
     verts = []
     for r in radii:
         frac = (r - spec.r_hub) / (spec.r_tip - spec.r_hub)
-        stagger = math.radians(spec.stagger_hub_deg + frac * (spec.stagger_tip_deg - spec.stagger_hub_deg))
+        stagger = math.radians(
+            spec.stagger_hub_deg + frac * (spec.stagger_tip_deg - spec.stagger_hub_deg)
+        )
         c, s = math.cos(stagger), math.sin(stagger)
         # chord direction in the (axial, circumferential) plane, rotated by the stagger
         u = c * loop[:, 0] - s * loop[:, 1]
@@ -183,7 +189,9 @@ def blade_row_meshes(row: BladeRowSpec | None = None) -> list[tuple[np.ndarray, 
     return [blade_mesh(row.blade, psi, row.axis_point) for psi in blade_angles(row)]
 
 
-def write_blade_row(folder: str | Path, row: BladeRowSpec | None = None, prefix="blade") -> list[Path]:
+def write_blade_row(
+    folder: str | Path, row: BladeRowSpec | None = None, prefix="blade"
+) -> list[Path]:
     """Write each blade as a binary STL ``<prefix>_<i>.stl`` (trimesh); return the paths."""
     import trimesh
 

@@ -180,7 +180,42 @@ class Certifier:
         r = results[k]
         return dist, k, np.array(r.getNearestPoint1()), np.array(r.getNearestPoint2())
 
+    def _containment(self, nodes: np.ndarray, at: np.ndarray, best: tuple) -> tuple:
+        """Links wholly inside a closed non-convex mesh (whose coal distance is unsigned).
+
+        The joint centres and link midpoints inside a mesh's AABB are tested with the
+        generalized winding number; a point inside is a penetration at least as deep as
+        its distance to the surface.
+        """
+        meshes = [
+            (j, o)
+            for j, o in enumerate(self.problem.scene.obstacles)
+            if o.kind == "mesh" and not getattr(o, "convex", True)
+        ]
+        if not meshes:
+            return best
+        mids = 0.5 * (nodes[:, :-1] + nodes[:, 1:])
+        pts = np.concatenate([nodes, mids], axis=1)  # (M, 2N+1, 3)
+        flat = pts.reshape(-1, 3)
+        sample = np.repeat(np.arange(len(nodes)), pts.shape[1])
+        for j, mesh in meshes:
+            lo, hi = self.problem.scene.aabb_lower[j], self.problem.scene.aabb_upper[j]
+            cand = np.flatnonzero(np.all((flat >= lo) & (flat <= hi), axis=1))
+            if not len(cand):
+                continue
+            inside = cand[mesh.winding_number(flat[cand]) > 0.5]
+            if len(inside):
+                depth = mesh.signed_distance(flat[inside])
+                k = int(np.argmin(depth))
+                d = float(depth[k]) - self.robot.link_radius
+                if d < best[0]:
+                    p = flat[inside[k]]
+                    best = (d, -1 - j, p, p, float(at[sample[inside[k]]]))
+        return best
+
     def pair_names(self, k: int) -> tuple[str, str]:
+        if k < 0:  # containment found by _containment: obstacle index -1 - k
+            return "link (inside mesh)", self.obstacle_names[-1 - k]
         i, j = self._pairs[k]
         link = self.geom_model.geometryObjects[i].name
         obstacle = self.obstacle_names[j - self.n_robot]
@@ -233,9 +268,10 @@ class Certifier:
             node_list.append(robot.nodes(q))
         nodes = np.array(node_list)
 
+        best = self._containment(nodes, at, best)
         cert = Certificate(passed=True, samples=len(qs))
         cert.min_clearance_m = float(best[0])
-        if best[1] >= 0:
+        if best[2] is not None:
             cert.clearance_link, cert.clearance_obstacle = self.pair_names(best[1])
             cert.clearance_points = [best[2].tolist(), best[3].tolist()]
             cert.clearance_at = best[4]

@@ -102,7 +102,9 @@ def _cmd_solve(args) -> int:
             else ""
         )
         print(f"clearance    {_mm(result.min_clearance_m)}{where}")
-        print(f"max bend     {result.max_bend_deg:.2f} deg (limit {cert.get('bend_limit_deg'):.1f})")
+        print(
+            f"max bend     {result.max_bend_deg:.2f} deg (limit {cert.get('bend_limit_deg'):.1f})"
+        )
         print(f"tip error    {_mm(cert.get('tip_error_m'))}")
         print(f"deviation    {_mm(cert.get('deviation_m'))}")
     times = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in result.timings.items())

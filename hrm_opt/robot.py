@@ -85,9 +85,7 @@ class _NativeStderr:
 
 def _rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """``(M, 3, 3)`` rotations about one unit ``axis`` by ``angles`` (M,) [rad]."""
-    K = np.array(
-        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]]
-    )
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     s = np.sin(angles)[:, None, None]
     c = np.cos(angles)[:, None, None]
     return np.eye(3) + s * K + (1.0 - c) * (K @ K)
@@ -707,9 +705,7 @@ class HRM:
         """
         P = np.asarray(nodes, dtype=float)
         if P.ndim != 3 or P.shape[1:] != (self.n_joints + 1, 3):
-            raise BadInputError(
-                f"nodes must have shape (M, {self.n_joints + 1}, 3), got {P.shape}"
-            )
+            raise BadInputError(f"nodes must have shape (M, {self.n_joints + 1}, 3), got {P.shape}")
         if not np.all(np.isfinite(P)):
             raise BadInputError("nodes contain NaN or inf")
         M = len(P)

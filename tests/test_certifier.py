@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -108,7 +110,6 @@ def test_nan_trajectory(problem):
 
 def test_certifier_is_independent_of_planners():
     import ast
-    from pathlib import Path
 
     src = Path(__file__).resolve().parents[1] / "hrm_opt" / "certifier.py"
     tree = ast.parse(src.read_text())
@@ -118,5 +119,28 @@ def test_certifier_is_independent_of_planners():
             imported.add(node.module)
         elif isinstance(node, ast.Import):
             imported.update(a.name for a in node.names)
-    forbidden = {m for m in imported if m.startswith(("hrm_opt.envelope", "hrm_opt.methods", "hrm_opt.reference"))}
+    forbidden = {
+        m
+        for m in imported
+        if m.startswith(("hrm_opt.envelope", "hrm_opt.methods", "hrm_opt.reference"))
+    }
     assert not forbidden, forbidden
+
+
+def test_robot_inside_a_closed_mesh_is_caught(tmp_path):
+    from hrm_opt.scene import Box
+
+    v, f = Box.make("hall", [0, 0, 0], [4.0, 3.0, 3.0]).triangles()
+    lines = [f"v {x} {y} {z}" for x, y, z in v] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f]
+    (tmp_path / "hall.obj").write_text("\n".join(lines) + "\n")
+    from hrm_opt.scene import Mesh, Scene
+
+    problem = parse_problem(SCENE, "hall.toml")
+    # the goal check would reject this scene; build it by hand
+    problem.scene = Scene([Mesh.from_file("hall", tmp_path / "hall.obj", position=[0.5, 0, 0])])
+    cert = Certifier(problem).check(np.zeros((2, problem.robot.nq)))
+    # coal's BVH distance is unsigned: every geometry is ~1 m from the walls
+    assert Certifier(problem).clearances(np.zeros(problem.robot.nq))[0] > 0.5
+    assert not cert.passed and cert.status == "collision"
+    assert cert.clearance_obstacle == "hall"
+    assert cert.min_clearance_m < -0.5

@@ -58,16 +58,36 @@ def _bad(text: str, source="bad.toml"):
 @pytest.mark.parametrize(
     ("old", "new", "field", "needle"),
     [
-        ('name = "t"\n[robot]\nurdf = "models/urdf/hrm18.urdf"\n', 'name = "t"\n[robot]\n', "robot.urdf", "missing"),
+        (
+            'name = "t"\n[robot]\nurdf = "models/urdf/hrm18.urdf"\n',
+            'name = "t"\n[robot]\n',
+            "robot.urdf",
+            "missing",
+        ),
         ('type = "cylinder"', 'type = "cone"', "obstacles[0].type", "unknown value 'cone'"),
         ("radius = 0.04", "radius = -0.04", "obstacles[0].radius", "positive"),
         ("center = [1.5, 0.2, 0]", "center = [1.5, nan, 0]", "obstacles[0].center", "finite"),
         ("goal = [1.9, 0.0, 0.0]", "goal = [1.5, 0.2, 0.0]", "task.goal", "inside obstacle"),
         ("goal = [1.9, 0.0, 0.0]", "goal = [1.9, 5.0, 0.0]", "task.goal", "out of reach"),
-        ('urdf = "models/urdf/hrm18.urdf"', 'urdf = "models/urdf/nope.urdf"', "robot.urdf", "not found"),
-        ('urdf = "models/urdf/hrm18.urdf"', 'urdf = "tests/data/arm6dof.urdf"', "robot.urdf", "universal"),
+        (
+            'urdf = "models/urdf/hrm18.urdf"',
+            'urdf = "models/urdf/nope.urdf"',
+            "robot.urdf",
+            "not found",
+        ),
+        (
+            'urdf = "models/urdf/hrm18.urdf"',
+            'urdf = "tests/data/arm6dof.urdf"',
+            "robot.urdf",
+            "universal",
+        ),
         ('kind = "waypoints"', 'kind = "magic"', "task.reference.kind", "unknown value"),
-        ("points = [[1.4, 0.0, 0.0]]", "points = [[1.4, 0.0]]", "task.reference.points[0]", "[x, y, z]"),
+        (
+            "points = [[1.4, 0.0, 0.0]]",
+            "points = [[1.4, 0.0]]",
+            "task.reference.points[0]",
+            "[x, y, z]",
+        ),
         ('kind = "traverse"', 'kind = "dance"', "task.kind", "unknown value"),
         ("length = 0.5", "length = 0.5\ncolour = 1", "obstacles[0].colour", "unknown field"),
         ("radius = 0.04", 'radius = "big"', "obstacles[0].radius", "must be a number"),
@@ -88,14 +108,18 @@ def test_not_toml_and_missing_file(tmp_path):
 
 
 def test_max_bend_override():
-    text = GOOD.replace('urdf = "models/urdf/hrm18.urdf"', 'urdf = "models/urdf/hrm18.urdf"\nmax_bend_deg = 30')
+    text = GOOD.replace(
+        'urdf = "models/urdf/hrm18.urdf"', 'urdf = "models/urdf/hrm18.urdf"\nmax_bend_deg = 30'
+    )
     p = parse_problem(text)
     np.testing.assert_allclose(np.degrees(p.robot.max_bend), 30.0)
     assert "max_bend_deg" in _bad(text.replace("max_bend_deg = 30", "max_bend_deg = 120"))
 
 
 def test_link_radius_override_changes_collision_geometry():
-    text = GOOD.replace('urdf = "models/urdf/hrm18.urdf"', 'urdf = "models/urdf/hrm18.urdf"\nlink_radius = 0.03')
+    text = GOOD.replace(
+        'urdf = "models/urdf/hrm18.urdf"', 'urdf = "models/urdf/hrm18.urdf"\nlink_radius = 0.03'
+    )
     p = parse_problem(text)
     assert p.robot.link_radius == pytest.approx(0.03)
     radii = {

@@ -74,7 +74,10 @@ def test_casadi_signed_distance_and_gradient(obstacle):
         value, grad = f(p)
         assert float(value) == pytest.approx(expected, abs=2e-9)
         fd = [
-            (obstacle.signed_distance([p + eps * e])[0] - obstacle.signed_distance([p - eps * e])[0])
+            (
+                obstacle.signed_distance([p + eps * e])[0]
+                - obstacle.signed_distance([p - eps * e])[0]
+            )
             / (2 * eps)
             for e in np.eye(3)
         ]

@@ -15,7 +15,9 @@ from hrm_opt.tracking import NodePath, SlidingWindow, deflection_angles, discret
 
 def _sine(start, length=0.95, amplitude=0.0833, wavelength=1.2, n=600):
     s = np.linspace(0, length, n)
-    return np.column_stack([start[0] + s, amplitude * np.sin(2 * np.pi * s / wavelength), np.zeros(n)])
+    return np.column_stack(
+        [start[0] + s, amplitude * np.sin(2 * np.pi * s / wavelength), np.zeros(n)]
+    )
 
 
 def _point_polyline_distance(p, poly):
@@ -41,11 +43,15 @@ def test_discretize_exact_spacing_on_the_curve(hrm18):
 @settings(max_examples=30, deadline=None)
 @given(
     st.floats(0.05, 0.3),
-    st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)), min_size=2, max_size=6),
+    st.lists(
+        st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)), min_size=2, max_size=6
+    ),
 )
 def test_discretize_property(link_length, pts):
     curve = np.cumsum(np.vstack([[0, 0, 0], np.array(pts)]), axis=0)
-    if polyline_length(curve) < 1e-6 or np.any(np.linalg.norm(np.diff(curve, axis=0), axis=1) < 1e-6):
+    if polyline_length(curve) < 1e-6 or np.any(
+        np.linalg.norm(np.diff(curve, axis=0), axis=1) < 1e-6
+    ):
         return
     try:
         path = discretize(curve, link_length)
@@ -70,7 +76,9 @@ def window(hrm18):
 def test_link_lengths_preserved_at_every_window_fraction(window, hrm18):
     d = np.linspace(0, window.travel_max, 997)
     nodes = window.nodes_at(d)
-    np.testing.assert_allclose(np.linalg.norm(np.diff(nodes, axis=1), axis=2), hrm18.link_length, atol=1e-9)
+    np.testing.assert_allclose(
+        np.linalg.norm(np.diff(nodes, axis=1), axis=2), hrm18.link_length, atol=1e-9
+    )
 
 
 def test_every_node_stays_on_the_polyline(window):
