@@ -135,6 +135,9 @@ __all__ = [
     "tightness_gap",
     "conservative_margin",
     "plot_envelope",
+    "envelope_points",
+    "segment_points",
+    "corner_rear_range",
 ]
 
 #: Largest deflection angle accepted, [rad] (150 deg; the ray model then needs the
@@ -750,6 +753,9 @@ def _frame_from_directions(d1: np.ndarray, d2: np.ndarray) -> np.ndarray:
     nz = np.linalg.norm(zc)
     if nz > STRAIGHT_TOL:
         z = zc / nz
+        # re-orthogonalise: for nearly straight corners zc carries cancellation error
+        z = z - (z @ x) * x
+        z /= np.linalg.norm(z)
         y = np.cross(z, x)
     else:
         k = int(np.argmin(np.abs(x)))
@@ -2053,3 +2059,129 @@ def plot_envelope(
             ax.plot(cap[:, 0] * s, cap[:, 1] * s, color="C3", lw=0.8, ls="-.")
     ax.set_aspect("equal")
     return ax
+
+
+# ---------------------------------------------------------------------------------------
+# Node-space parametrisation: the same closed forms as functions of the three nodes, in
+# numpy or CasADi (one code path, two array backends), for the optimisers.
+#
+# Parametrised by the rear distance ``a`` in ``[0, L]`` (no division by sin(alpha), smooth
+# through the straight case): ``b(a) = -a cos(alpha) + sqrt(L^2 - a^2 sin^2(alpha))``,
+# ``R(a) = T_i - a u_in``, ``F(a) = T_i + b(a) u_out``, and the tangent point of the line
+# family with its envelope ``X = R + t (F - R)`` with ``t = b (d . u_out) / L^2``,
+# ``d = F - R`` (from ``t = sin(beta) cos(alpha - beta) / sin(alpha)``, with
+# ``sin(beta) / sin(alpha) = b / L`` and ``cos(alpha - beta) = d . u_out / L``). For a right
+# angle between the rays it is the astroid's ``t = b^2 / L^2``. Valid for alpha < 90 deg
+# (both joints on their segments); tested against :func:`envelope_curve`.
+# ---------------------------------------------------------------------------------------
+
+
+class _NP:
+    """numpy array backend of the node-space formulas."""
+
+    sqrt = staticmethod(np.sqrt)
+
+    @staticmethod
+    def dot(a, b):
+        return np.sum(a * b, axis=-1)
+
+    @staticmethod
+    def clip(x, lo, hi):
+        return np.clip(x, lo, hi)
+
+    @staticmethod
+    def fmax(a, b):
+        return np.maximum(a, b)
+
+
+class _CA:
+    """CasADi twin of :class:`_NP` (casadi imported on first use)."""
+
+    @staticmethod
+    def sqrt(x):
+        import casadi as ca
+
+        return ca.sqrt(x)
+
+    @staticmethod
+    def dot(a, b):
+        import casadi as ca
+
+        return ca.dot(a, b)
+
+    @staticmethod
+    def clip(x, lo, hi):
+        import casadi as ca
+
+        return ca.fmin(ca.fmax(x, lo), hi)
+
+    @staticmethod
+    def fmax(a, b):
+        import casadi as ca
+
+        return ca.fmax(a, b)
+
+
+def _backend(x):
+    return _CA if type(x).__module__.startswith("casadi") else _NP
+
+
+def _unit(v, be, eps=1e-12):
+    return v / be.sqrt(be.dot(v, v) + eps * eps)
+
+
+def corner_rear_range(alpha_cos, link_length: float, front_max: float | None = None):
+    """Smallest rear distance ``a_min`` when the front end stops at ``front_max`` [m].
+
+    By the law of cosines ``a = -b cos(alpha) + sqrt(L^2 - b^2 sin^2(alpha))``; the full
+    sweep (``front_max = L``) has ``a_min = 0``.
+    """
+    if front_max is None:
+        return 0.0
+    be = _backend(alpha_cos)
+    b = front_max
+    s2 = be.fmax(1.0 - alpha_cos * alpha_cos, 0.0)
+    return -b * alpha_cos + be.sqrt(be.fmax(link_length**2 - b * b * s2, 0.0))
+
+
+def envelope_points(t_prev, t_corner, t_next, link_length: float, fractions, a_min=0.0):
+    """Points of the envelope ``E`` of a corner, for rear distances ``a = a_min + s (L - a_min)``.
+
+    Parameters
+    ----------
+    t_prev, t_corner, t_next : (3,) arrays or CasADi 3-vectors
+        The nodes ``T_{i-1}, T_i, T_{i+1}`` [m].
+    link_length : float
+        ``L`` [m].
+    fractions : sequence of float
+        Values ``s`` in ``[0, 1]``.
+    a_min : float or CasADi scalar
+        Smallest rear distance (see :func:`corner_rear_range`), [m].
+
+    Returns
+    -------
+    list of points
+        One 3-vector (numpy ``(3,)`` or CasADi ``(3, 1)``) per fraction.
+    """
+    be = _backend(t_corner)
+    L = float(link_length)
+    u_in = _unit(t_corner - t_prev, be)
+    u_out = _unit(t_next - t_corner, be)
+    c = be.dot(u_in, u_out)
+    s2 = be.fmax(1.0 - c * c, 0.0)
+    out = []
+    for s in fractions:
+        a = a_min + float(s) * (L - a_min)
+        root = be.sqrt(be.fmax(L * L - a * a * s2, 1e-18))
+        b = -a * c + root
+        R = t_corner - a * u_in
+        F = t_corner + b * u_out
+        d = F - R
+        t = be.clip(b * be.dot(d, u_out) / (L * L), 0.0, 1.0)
+        out.append(R + t * d)
+    return out
+
+
+def segment_points(p, q, fractions):
+    """Points ``p + s (q - p)`` for the given fractions (numpy or CasADi)."""
+    return [p + float(s) * (q - p) for s in fractions]

@@ -5,6 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# deterministic property tests: the same examples on every machine and every run
+settings.register_profile("hrm_opt", derandomize=True, deadline=None, print_blob=True)
+settings.load_profile("hrm_opt")
 
 from hrm_opt.robot import HRM
 
