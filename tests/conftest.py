@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
+from hrm_opt.robot import HRM
+
 # deterministic property tests: the same examples on every machine and every run
 settings.register_profile("hrm_opt", derandomize=True, deadline=None, print_blob=True)
 settings.load_profile("hrm_opt")
-
-from hrm_opt.robot import HRM
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF_DIR = ROOT / "models" / "urdf"
