@@ -107,7 +107,11 @@ def _cmd_solve(args) -> int:
         )
         print(f"tip error    {_mm(cert.get('tip_error_m'))}")
         print(f"deviation    {_mm(cert.get('deviation_m'))}")
-    times = ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in result.timings.items())
+    times = ", ".join(
+        f"{k} {v * 1000:.1f} ms"
+        for k, v in result.timings.items()
+        if isinstance(v, int | float) and k != "solve_s"
+    )
     print(f"solve time   {result.solve_time_s * 1000:.1f} ms  ({times})")
     if args.json:
         result.save(args.json)

@@ -2083,7 +2083,8 @@ class _NP:
 
     @staticmethod
     def dot(a, b):
-        return np.sum(a * b, axis=-1)
+        # keepdims: (n, 3) . (3,) -> (n, 1), so one formula broadcasts over all samples
+        return np.sum(a * b, axis=-1, keepdims=True)
 
     @staticmethod
     def clip(x, lo, hi):
@@ -2160,28 +2161,40 @@ def envelope_points(t_prev, t_corner, t_next, link_length: float, fractions, a_m
 
     Returns
     -------
-    list of points
-        One 3-vector (numpy ``(3,)`` or CasADi ``(3, 1)``) per fraction.
+    list of points or (n, 3) array
+        CasADi: one ``(3, 1)`` expression per fraction. numpy: an ``(n, 3)`` array (the
+        same formula, broadcast over all fractions at once).
     """
     be = _backend(t_corner)
     L = float(link_length)
+    if be is _NP:
+        t_prev, t_corner, t_next = (np.asarray(v, dtype=float) for v in (t_prev, t_corner, t_next))
     u_in = _unit(t_corner - t_prev, be)
     u_out = _unit(t_next - t_corner, be)
     c = be.dot(u_in, u_out)
     s2 = be.fmax(1.0 - c * c, 0.0)
-    out = []
-    for s in fractions:
-        a = a_min + float(s) * (L - a_min)
+
+    def at(a):
         root = be.sqrt(be.fmax(L * L - a * a * s2, 1e-18))
         b = -a * c + root
         R = t_corner - a * u_in
         F = t_corner + b * u_out
         d = F - R
         t = be.clip(b * be.dot(d, u_out) / (L * L), 0.0, 1.0)
-        out.append(R + t * d)
-    return out
+        return R + t * d
+
+    if be is _NP:
+        s = np.asarray(fractions, dtype=float)[:, None]
+        return at(a_min + s * (L - a_min))
+    return [at(a_min + float(s) * (L - a_min)) for s in fractions]
 
 
 def segment_points(p, q, fractions):
-    """Points ``p + s (q - p)`` for the given fractions (numpy or CasADi)."""
+    """Points ``p + s (q - p)`` for the given fractions.
+
+    CasADi: a list of ``(3, 1)`` expressions; numpy: an ``(n, 3)`` array.
+    """
+    if _backend(p) is _NP and _backend(q) is _NP:
+        p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+        return p + np.asarray(fractions, dtype=float)[:, None] * (q - p)
     return [p + float(s) * (q - p) for s in fractions]

@@ -68,6 +68,9 @@ class PlannerOptions:
     smoothing_rounds : int
         Rounds of OMPL's validity-preserving B-spline smoothing tried before the fillet
         fallback. Default 2.
+    slack_links : int
+        Links of the arm kept free for later detours: the planned winding part must fit
+        in ``N - slack_links`` links. Default 0.
     """
 
     planner: str = "rrtconnect"
@@ -80,6 +83,7 @@ class PlannerOptions:
     attempts: int = 5
     padding: float = 0.3
     smoothing_rounds: int = 2
+    slack_links: int = 0
 
 
 @dataclass
@@ -380,7 +384,7 @@ def plan_reference(problem, options: PlannerOptions | None = None) -> ReferenceP
     bend_limit = opts.bend_margin * float(robot.max_bend.min())
     r_min = min_fillet_radius(L, bend_limit)
     heading = problem.heading
-    n_arm = robot.n_joints
+    n_arm = max(1, robot.n_joints - opts.slack_links)
     reasons = []
     for attempt in range(opts.attempts):
         seed = opts.seed + attempt

@@ -26,9 +26,30 @@ def _inflation(problem, options, seed):
     return solve_inflation(problem, options, seed)
 
 
+def _geometric(problem, options, seed):
+    from hrm_opt.methods.geometric import solve_geometric
+
+    return solve_geometric(problem, options, seed)
+
+
+def _nlp(problem, options, seed):
+    from hrm_opt.methods.nlp import solve_nlp
+
+    return solve_nlp(problem, options, seed)
+
+
+def _pipeline(problem, options, seed):
+    from hrm_opt.methods.pipeline import solve_pipeline
+
+    return solve_pipeline(problem, options, seed)
+
+
 #: name -> callable(problem, options mapping, seed) -> PathPlan
 TRAVERSE_METHODS = {
     "inflation": _inflation,
+    "geometric": _geometric,
+    "pipeline": _pipeline,
+    "nlp": _nlp,
 }
 
 

@@ -271,6 +271,8 @@ def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:
     initial, ref_curve, timings, error = initial_path(problem, opts.warm_start, seed)
     if initial is None:
         return PathPlan(None, Status.INFEASIBLE, f"no reference: {error}", timings=timings)
+    warm = timings.pop("warm_start", opts.warm_start)
+    timings = {k: v for k, v in timings.items() if isinstance(v, int | float)}
     solver, built = get_solver(problem, initial, opts)
     timings["build_s"] = solver.build_time_s if built else 0.0
     t0 = time.perf_counter()
@@ -286,6 +288,7 @@ def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:
         "solver_time_s": out["solver_time_s"],
         "python_time_s": max(0.0, t_solve - out["solver_time_s"]),
         "k": initial.k,
+        "warm_start": warm,
     }
     return finish_optimised(
         problem, solver.po, out, initial, ref_curve, timings, stats, "IPOPT", t_solve
