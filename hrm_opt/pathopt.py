@@ -207,7 +207,11 @@ class PathOptProblem:
         sharp = opts.softmin_sharpness
 
         def templates(points, extra):
-            """(points fn, {obstacle j: clearance fn of the points}, mesh clearance fn)."""
+            """(points fn, {obstacle j: per-sample clearance fn}, mesh fn, soft minimum fn).
+
+            The per-sample clearances ``sd_j(x_k) - d_w - m - rho`` are the constraint's
+            pieces; the row is their soft minimum (NLP), the SQP linearises the pieces.
+            """
             args = [tp, tc, tn, *extra]
             pts_fn = ca.Function("points", args, [ca.horzcat(*points).T])
             K = len(points)
@@ -216,15 +220,13 @@ class PathOptProblem:
             for j, obs in enumerate(self.scene.obstacles):
                 if obs.analytic:
                     sd = ca.vertcat(*[obs.signed_distance_casadi(Q[i, :].T) for i in range(K)])
-                    clear[j] = ca.Function(
-                        f"clear_{j}_{K}", [Q, rho_s], [_softmin(sd, sharp) - margin - rho_s]
-                    )
+                    clear[j] = ca.Function(f"clear_{j}_{K}", [Q, rho_s], [sd - margin - rho_s])
             planes = ca.SX.sym("planes", K, 4)
             sd = ca.sum2(Q * planes[:, :3]) - planes[:, 3]
-            mesh = ca.Function(
-                f"clear_mesh_{K}", [Q, planes, rho_s], [_softmin(sd, sharp) - margin - rho_s]
-            )
-            return pts_fn, clear, mesh
+            mesh = ca.Function(f"clear_mesh_{K}", [Q, planes, rho_s], [sd - margin - rho_s])
+            v = ca.SX.sym("v", K)
+            soft = ca.Function(f"softmin_{K}", [v], [_softmin(v, sharp)])
+            return pts_fn, clear, mesh, soft
 
         mid_t = templates(pts_mid, [])
         last_t = templates(pts_last, [fs])
@@ -287,19 +289,32 @@ class PathOptProblem:
         tip = nodes[k] + f * (nodes[k + 1] - nodes[k])
         e = tip - ca.DM(self.goal)
         add("goal", [(self.goal_tol**2 - ca.dot(e, e)) / L**2], False, ["goal reach"])
-        # clearance: one row per (corner, obstacle)
+        # clearance: one row per (corner, obstacle) = soft minimum of its sample pieces
+        pieces, self.piece_group = [], []
         for c in range(self.prefix, n_corners):  # corners before have no free node
             t = last_t if c == n_corners - 1 else mid_t
             Qc = corner_pts[c]
             for j, obs in enumerate(self.scene.obstacles):
                 if obs.analytic:
-                    row = t[1][j](Qc, rho[c])
+                    vec = t[1][j](Qc, rho[c])
                 else:
                     off = self._plane_offsets[(self.mesh_ids.index(j), c)]
                     K = self.samples_per_corner[c]
                     planes = ca.reshape(plane[off : off + 4 * K], K, 4)
-                    row = t[2](Qc, planes, rho[c])
-                add("clearance", [row], False, [f"3DSE at T_{c} vs {obs.name}"], c, j)
+                    vec = t[2](Qc, planes, rho[c])
+                add("clearance", [t[3](vec)], False, [f"3DSE at T_{c} vs {obs.name}"], c, j)
+                pieces.append(vec)
+                self.piece_group += [len(groups) - 1] * int(vec.shape[0])
+        self.piece_group = np.array(self.piece_group, dtype=int)
+        pieces_expr = ca.vertcat(*pieces) if pieces else ca.MX.zeros(0, 1)
+        self.n_pieces = int(pieces_expr.shape[0])
+        # a piece bound that implies the soft-minimum row: min >= c + log(K)/s
+        self.piece_bias = np.array(
+            [
+                math.log(self.samples_per_corner[groups[gi].corner]) / sharp
+                for gi in self.piece_group
+            ]
+        )
         self.groups = groups
         g = ca.vertcat(*rows)
         self.n_g = int(g.shape[0])
@@ -324,6 +339,16 @@ class PathOptProblem:
         self.hess_f_fn = ca.Function("hess_f", [X, P], [ca.hessian(obj, X)[0]])
         self.g_fn = ca.Function("g", [X, P], [g])
         self.jac_g_fn = ca.Function("jac_g", [X, P], [ca.jacobian(g, X)])
+        self.pieces_fn = ca.Function("pieces", [X, P], [pieces_expr])
+        self.jac_pieces_fn = ca.Function("jac_pieces", [X, P], [ca.jacobian(pieces_expr, X)])
+        lam = ca.MX.sym("lam", self.n_g)
+        lam_p = ca.MX.sym("lam_p", self.n_pieces)
+        # Hessian of the Lagrangian f - lam' g - lam_p' pieces (lam >= 0 on inequalities)
+        self.hess_lag_fn = ca.Function(
+            "hess_lag",
+            [X, P, lam, lam_p],
+            [ca.hessian(obj - ca.dot(lam, g) - ca.dot(lam_p, pieces_expr), X)[0]],
+        )
         self.lbx = np.full(n_x, -np.inf)
         self.ubx = np.full(n_x, np.inf)
         self.lbx[-1], self.ubx[-1] = 0.02, 1.0

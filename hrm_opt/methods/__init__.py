@@ -44,12 +44,19 @@ def _pipeline(problem, options, seed):
     return solve_pipeline(problem, options, seed)
 
 
+def _sqp(problem, options, seed):
+    from hrm_opt.methods.sqp import solve_sqp
+
+    return solve_sqp(problem, options, seed)
+
+
 #: name -> callable(problem, options mapping, seed) -> PathPlan
 TRAVERSE_METHODS = {
     "inflation": _inflation,
     "geometric": _geometric,
     "pipeline": _pipeline,
     "nlp": _nlp,
+    "sqp": _sqp,
 }
 
 
