@@ -86,7 +86,12 @@ def _cmd_solve(args) -> int:
     from hrm_opt.problem import load_problem
 
     problem = load_problem(args.problem)
-    result = solve(problem, args.method, seed=args.seed)
+    options = problem.method_options(args.method)
+    if args.qp_solver:
+        if args.method != "sqp":
+            raise BadInputError("only the sqp method takes a QP solver", field="--qp-solver")
+        options["qp_solver"] = args.qp_solver
+    result = solve(problem, args.method, seed=args.seed, options=options)
     cert = result.certificate or {}
     print(f"problem      {problem.name}  ({problem.source})")
     print(f"method       {result.method}  (seed {result.seed})")
@@ -119,6 +124,67 @@ def _cmd_solve(args) -> int:
     return EXIT_OK if result.success else EXIT_FAILED
 
 
+# ---------------------------------------------------------------- envelope
+def _cmd_envelope(args) -> int:
+    from hrm_opt.envelope import ALPHA_MAX, summarize
+
+    if not (0.0 <= args.alpha_deg <= math.degrees(ALPHA_MAX)):
+        raise BadInputError(
+            f"must be in [0, {math.degrees(ALPHA_MAX):.0f}] deg, got {args.alpha_deg:g}",
+            field="--alpha-deg",
+        )
+    alpha = math.radians(args.alpha_deg)
+    s = summarize(alpha, args.link_length, args.link_radius)
+    out = {
+        "alpha_deg": args.alpha_deg,
+        "link_length_m": s.link_length,
+        "link_radius_m": s.link_radius,
+        "L_H_m": s.deviation,
+        "centreline_area_m2": s.centreline_area,
+        "area_m2": s.area,
+        "volume_m3": s.volume,
+        "pipeline_radius_m": s.pipeline_radius,
+        "pipeline_area_m2": s.pipeline_area,
+        "pipeline_volume_m3": s.pipeline_volume,
+        "pipeline_over_3dse_area": s.pipeline_area / s.area if s.area > 0 else None,
+    }
+    print(
+        f"corner        alpha {args.alpha_deg:g} deg, L_D {s.link_length * 1000:.2f} mm, "
+        f"d_w {s.link_radius * 1000:.2f} mm"
+    )
+    print(f"L_H           {s.deviation * 1000:.3f} mm")
+    print(
+        f"3DSE          area {s.area * 1e4:.3f} cm^2 in the corner plane, volume "
+        f"{s.volume * 1e6:.2f} cm^3"
+    )
+    print(
+        f"pipeline      radius {s.pipeline_radius * 1000:.3f} mm, area "
+        f"{s.pipeline_area * 1e4:.3f} cm^2, volume {s.pipeline_volume * 1e6:.2f} cm^3"
+    )
+    if out["pipeline_over_3dse_area"]:
+        print(f"ratio         pipeline / 3DSE area = {out['pipeline_over_3dse_area']:.3f}")
+    if args.json:
+        from pathlib import Path
+
+        Path(args.json).write_text(json.dumps(out, indent=2))
+        print(f"json          {args.json}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from hrm_opt.envelope import plot_envelope
+
+        fig, ax = plt.subplots(figsize=(6, 5))
+        plot_envelope(alpha, s.link_length, s.link_radius, ax=ax, show_pipeline=True)
+        ax.set_title(f"3DSE, alpha = {args.alpha_deg:g} deg")
+        fig.savefig(args.plot, dpi=120, bbox_inches="tight")
+        plt.close(fig)
+        print(f"plot          {args.plot}")
+    return EXIT_OK
+
+
 def _mm(x) -> str:
     if x is None or not isinstance(x, int | float) or not math.isfinite(x):
         return "n/a"
@@ -147,6 +213,20 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
     info.set_defaults(func=_cmd_model_info)
 
+    env = sub.add_parser("envelope", help="size of one corner's 3DSE and of the pipeline")
+    env.add_argument(
+        "--alpha-deg", type=_finite("--alpha-deg"), required=True, help="deflection angle [deg]"
+    )
+    env.add_argument(
+        "--link-length", type=_finite("--link-length", positive=True), required=True, help="L_D [m]"
+    )
+    env.add_argument(
+        "--link-radius", type=_finite("--link-radius", positive=True), required=True, help="d_w [m]"
+    )
+    env.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    env.add_argument("--plot", metavar="FILE.png", help="draw the corner")
+    env.set_defaults(func=_cmd_envelope)
+
     from hrm_opt.methods import available_methods
 
     solve_p = sub.add_parser("solve", help="solve a problem with a method, certified")
@@ -156,6 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     solve_p.add_argument("--seed", type=int, default=None, help="random seed")
     solve_p.add_argument("--json", metavar="FILE", help="write the JSON result here")
+    solve_p.add_argument(
+        "--qp-solver", default=None, help="QP backend of the sqp method (qpsolvers name)"
+    )
     solve_p.set_defaults(func=_cmd_solve)
 
     for register in _REGISTRY:

@@ -453,23 +453,30 @@ class PathOptProblem:
         return np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
 
     def binding(self, x, p, active=None) -> str:
-        """Label of the most violated (or, if none, the tightest) constraint."""
+        """Label of the binding constraint.
+
+        The most violated 3DSE clearance row if any is violated (which corner, which
+        obstacle), else the most violated other row, else the tightest inequality.
+        """
         v = self.violations(x, p, active)
         g = np.asarray(self.g_fn(x, p)).reshape(-1)
-        if v.max() > 0:
+        clear = np.zeros(self.n_g, bool)
+        ineq = np.zeros(self.n_g, bool)
+        for grp in self.groups:
+            if grp.name == "clearance":
+                clear[grp.start : grp.stop] = True
+            if not grp.equality:
+                ineq[grp.start : grp.stop] = True
+        if np.any(v[clear] > 0):
+            row = int(np.argmax(np.where(clear, v, -1.0)))
+        elif v.max() > 0:
             row = int(np.argmax(v))
         else:
-            ineq = np.zeros(self.n_g, bool)
-            for grp in self.groups:
-                if not grp.equality:
-                    ineq[grp.start : grp.stop] = True
             if active is not None:
                 ineq &= active
-            cand = np.where(ineq, g, np.inf)
-            row = int(np.argmin(cand))
+            row = int(np.argmin(np.where(ineq, g, np.inf)))
         for grp in self.groups:
             if grp.start <= row < grp.stop:
-                value = g[row]
-                unit = "m" if grp.name == "clearance" else ""
-                return f"{grp.labels[row - grp.start]} (value {value:.4g}{unit})"
+                unit = " m" if grp.name == "clearance" else ""
+                return f"{grp.labels[row - grp.start]} (value {g[row]:.4g}{unit})"
         return f"row {row}"

@@ -10,7 +10,7 @@ import pytest
 
 from hrm_opt import __version__
 
-from .conftest import DATA, URDF_DIR
+from .conftest import DATA, ROOT, URDF_DIR
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
@@ -65,3 +65,46 @@ def test_usage_errors_exit_2():
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1
     assert run("nonsense").returncode == 2
+
+
+def test_envelope_command(tmp_path):
+    out = tmp_path / "e.json"
+    png = tmp_path / "e.png"
+    proc = run(
+        "envelope", "--alpha-deg", "60", "--link-length", "0.1", "--link-radius", "0.05",
+        "--json", str(out), "--plot", str(png),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    assert data["L_H_m"] == pytest.approx(0.025, abs=1e-9)
+    assert data["pipeline_area_m2"] > data["area_m2"] > 0
+    assert png.stat().st_size > 5000
+    assert "L_H           25.000 mm" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--alpha-deg", "200", "--link-length", "0.1", "--link-radius", "0.05"],
+        ["--alpha-deg", "x", "--link-length", "0.1", "--link-radius", "0.05"],
+        ["--alpha-deg", "30", "--link-length", "-0.1", "--link-radius", "0.05"],
+        ["--alpha-deg", "30", "--link-length", "0.1", "--link-radius", "nan"],
+    ],
+)
+def test_envelope_bad_arguments(args):
+    proc = run("envelope", *args)
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+def test_solve_command_json(tmp_path):
+    out = tmp_path / "r.json"
+    proc = run("solve", str(ROOT / "problems" / "paper_sine.toml"), "--method", "geometric",
+               "--json", str(out))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(out.read_text())
+    for key in ("problem", "method", "status", "message", "path_length_m", "min_clearance_m",
+                "max_bend_deg", "solve_time_s", "nodes", "q"):  # fmt: skip
+        assert key in data
+    assert data["status"] == "success"
+    assert len(data["q"][0]) == 18

@@ -216,15 +216,16 @@ def extend_path(path: NodePath, heading, extra: int) -> NodePath:
 def finish_optimised(problem, po, out, initial, reference_curve_, timings, stats, name, t_solve):
     """Turn a solver outcome into a :class:`PathPlan` with an honest status."""
     x, p, active = out["x"], out["p"], out["active"]
-    viol = po.violations(x, p)  # every row, far pairs included
-    max_viol = float(viol.max()) if len(viol) else 0.0
-    stats = {
-        **stats,
-        "constraint_violation": max_viol,
-        "rows": po.n_g,
-        "active_rows": int(active.sum()),
-        "variables": int(len(x)),
-    }
+    if not out.get("nan"):
+        viol = po.violations(x, p)  # every row, far pairs included
+        max_viol = float(viol.max()) if len(viol) else 0.0
+        stats = {
+            **stats,
+            "constraint_violation": max_viol,
+            "rows": po.n_g,
+            "active_rows": int(active.sum()),
+            "variables": int(len(x)),
+        }
     if out.get("nan"):
         last_ok = out["statuses"][-2] if len(out["statuses"]) > 1 else "n/a"
         return PathPlan(

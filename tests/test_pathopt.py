@@ -1,0 +1,97 @@
+"""The path optimisation problem: every row and its Jacobian against finite differences."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hrm_opt.methods.geometric import CornerChecker
+from hrm_opt.pathopt import PathOptOptions, PathOptProblem
+from hrm_opt.problem import load_problem
+from hrm_opt.reference import reference_curve
+from hrm_opt.tracking import discretize
+
+from .conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def po_x():
+    problem = load_problem(ROOT / "problems" / "paper_cylinders.toml")
+    ref = reference_curve(problem)
+    path = discretize(ref.curve, problem.robot.link_length, end=problem.task.goal)
+    po = PathOptProblem(problem, path, PathOptOptions(envelope_samples=9, link_samples=7))
+    x = po.x_from_path(path)
+    rng = np.random.default_rng(0)
+    x = x + rng.normal(scale=0.01, size=x.shape)
+    x[-1] = 0.6
+    return problem, po, x, po.parameters(x, path)
+
+
+def _fd(fn, x, eps=1e-6):
+    cols = []
+    for i in range(len(x)):
+        e = np.zeros_like(x)
+        e[i] = eps
+        cols.append((np.asarray(fn(x + e)).ravel() - np.asarray(fn(x - e)).ravel()) / (2 * eps))
+    return np.column_stack(cols)
+
+
+@pytest.mark.parametrize("name", ["g", "pieces", "f"])
+def test_jacobians_against_central_differences(po_x, name):
+    _, po, x, p = po_x
+    fn = {"g": po.g_fn, "pieces": po.pieces_fn, "f": po.f_fn}[name]
+    jac = {"g": po.jac_g_fn, "pieces": po.jac_pieces_fn, "f": None}[name]
+    fd = _fd(lambda z: fn(z, p), x)
+    if jac is None:
+        analytic = np.asarray(po.grad_f_fn(x, p)).reshape(1, -1)
+    else:
+        analytic = np.asarray(jac(x, p))
+    scale = max(1.0, np.abs(fd).max())
+    np.testing.assert_allclose(analytic, fd, atol=2e-5 * scale)
+
+
+def test_lagrangian_hessian_against_differences(po_x):
+    _, po, x, p = po_x
+    rng = np.random.default_rng(2)
+    lam = rng.normal(size=po.n_g)
+    lam_p = rng.normal(size=po.n_pieces) * 0.1
+    H = np.asarray(po.hess_lag_fn(x, p, lam, lam_p))
+
+    def grad(z):
+        gf = np.asarray(po.grad_f_fn(z, p)).ravel()
+        Jg = np.asarray(po.jac_g_fn(z, p))
+        Jp = np.asarray(po.jac_pieces_fn(z, p))
+        return gf - Jg.T @ lam - Jp.T @ lam_p
+
+    fd = _fd(grad, x, eps=1e-6)
+    np.testing.assert_allclose(H, fd, atol=1e-4 * max(1.0, np.abs(fd).max()))
+
+
+def test_soft_minimum_rows_bound_their_pieces(po_x):
+    _, po, x, p = po_x
+    g = np.asarray(po.g_fn(x, p)).ravel()
+    v = np.asarray(po.pieces_fn(x, p)).ravel()
+    for gi, grp in enumerate(po.groups):
+        if grp.name != "clearance":
+            continue
+        pieces = v[po.piece_group == gi]
+        row = g[grp.start]
+        assert row <= pieces.min() + 1e-12  # never above the true minimum
+        assert row >= pieces.min() - po.piece_bias[po.piece_group == gi][0] - 1e-12
+
+
+def test_geometric_and_optimisers_share_the_clearance(po_x):
+    """The geometric rule's corner test is the minimum of the optimisers' pieces."""
+    problem, po, x, p = po_x
+    path = po.path_from_x(x)
+    nodes = np.vstack([path.nodes[0] - po.L * problem.heading, path.nodes])
+    checker = CornerChecker(problem.scene, po.L, po.d_w, envelope_samples=9, link_samples=7)
+    v = np.asarray(po.pieces_fn(x, p)).ravel()
+    for gi, grp in enumerate(po.groups):
+        if grp.name != "clearance" or grp.corner == po.n_corners - 1:
+            continue
+        c, j = grp.corner, grp.obstacle
+        pts, rho = checker.samples(nodes[c], nodes[c + 1], nodes[c + 2])
+        sd = problem.scene.obstacles[j].signed_distance(pts) - po.d_w - rho
+        pieces = v[po.piece_group == gi] + po.options.margin
+        np.testing.assert_allclose(np.sort(pieces), np.sort(sd), atol=1e-9)
