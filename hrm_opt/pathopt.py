@@ -88,6 +88,9 @@ class PathOptOptions:
         ``s`` of the soft minimum over a corner's samples [1/m]; the soft minimum is below
         the true minimum by at most ``log(samples) / s`` (1.2 mm at the defaults), so the
         row stays conservative. Default 3000.
+    time_limit : float
+        Wall-clock limit of the inner solver per solve [s]; reaching it ends the solve
+        with status ``failed``, never a hang. Default 30.
     """
 
     margin: float = 0.003
@@ -102,6 +105,7 @@ class PathOptOptions:
     outer_iterations: int = 4
     max_iterations: int = 200
     softmin_sharpness: float = 3000.0
+    time_limit: float = 30.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.margin) and self.margin >= 0):
@@ -226,10 +230,26 @@ class PathOptProblem:
             mesh = ca.Function(f"clear_mesh_{K}", [Q, planes, rho_s], [sd - margin - rho_s])
             v = ca.SX.sym("v", K)
             soft = ca.Function(f"softmin_{K}", [v], [_softmin(v, sharp)])
-            return pts_fn, clear, mesh, soft
+            # numeric twins for the SQP: points with their Jacobian w.r.t. the corner's
+            # inputs, and per-point clearance values with their gradients w.r.t. the point
+            P = ca.horzcat(*points).T
+            inputs = ca.vertcat(*args)
+            pts_jac = ca.Function(
+                f"points_jac_{K}", args, [P, ca.jacobian(ca.vec(P), inputs)]
+            ).expand()
+            clear_grad = {}
+            for j, fn in clear.items():
+                vals = fn(Q, rho_s)
+                grads = ca.horzcat(*[ca.gradient(vals[i], Q[i, :].T) for i in range(K)]).T
+                clear_grad[j] = ca.Function(
+                    f"clear_grad_{j}_{K}", [Q, rho_s], [vals, grads]
+                ).expand()
+            return pts_fn, clear, mesh, soft, pts_jac, clear_grad
 
         mid_t = templates(pts_mid, [])
         last_t = templates(pts_last, [fs])
+        self._templates = {"mid": mid_t, "last": last_t}
+        self._margin_total = margin
 
         # parameters: reference nodes (deviation), rho per corner, mesh planes
         self._plane_offsets = {}
@@ -339,16 +359,20 @@ class PathOptProblem:
         self.hess_f_fn = ca.Function("hess_f", [X, P], [ca.hessian(obj, X)[0]])
         self.g_fn = ca.Function("g", [X, P], [g])
         self.jac_g_fn = ca.Function("jac_g", [X, P], [ca.jacobian(g, X)])
+        base_idx = [
+            i for grp in groups if grp.name != "clearance" for i in range(grp.start, grp.stop)
+        ]
+        self.base_rows = np.array(base_idx, dtype=int)
+        base_expr = g[base_idx]
+        lam_b = ca.MX.sym("lam_b", len(base_idx))
+        self.base_fn = ca.Function("base", [X, P], [base_expr])
+        self.jac_base_fn = ca.Function("jac_base", [X, P], [ca.jacobian(base_expr, X)])
+        # Hessian of f - lam_b' base (the link-length rows carry the curvature that matters)
+        self.hess_lag_base_fn = ca.Function(
+            "hess_lag_base", [X, P, lam_b], [ca.hessian(obj - ca.dot(lam_b, base_expr), X)[0]]
+        )
         self.pieces_fn = ca.Function("pieces", [X, P], [pieces_expr])
         self.jac_pieces_fn = ca.Function("jac_pieces", [X, P], [ca.jacobian(pieces_expr, X)])
-        lam = ca.MX.sym("lam", self.n_g)
-        lam_p = ca.MX.sym("lam_p", self.n_pieces)
-        # Hessian of the Lagrangian f - lam' g - lam_p' pieces (lam >= 0 on inequalities)
-        self.hess_lag_fn = ca.Function(
-            "hess_lag",
-            [X, P, lam, lam_p],
-            [ca.hessian(obj - ca.dot(lam, g) - ca.dot(lam_p, pieces_expr), X)[0]],
-        )
         self.lbx = np.full(n_x, -np.inf)
         self.ubx = np.full(n_x, np.inf)
         self.lbx[-1], self.ubx[-1] = 0.02, 1.0
@@ -419,6 +443,106 @@ class PathOptProblem:
                     # CasADi reshapes column-major
                     p[off : off + block.size] = block.reshape(-1, order="F")
         return p
+
+    def _corner_inputs(self, x, c):
+        """Numeric inputs of corner ``c`` and the X columns they occupy (-1 = fixed)."""
+        n_fixed = len(self.fixed_nodes)  # virtual node, T_0 .. T_prefix
+        vals, cols = [], []
+        for idx in (c, c + 1, c + 2):
+            if idx < n_fixed:
+                vals.append(self.fixed_nodes[idx])
+                cols += [-1, -1, -1]
+            else:
+                i = idx - n_fixed
+                vals.append(x[3 * i : 3 * i + 3])
+                cols += [3 * i, 3 * i + 1, 3 * i + 2]
+        if c == self.n_corners - 1:
+            vals.append(np.array([x[-1]]))
+            cols.append(len(x) - 1)
+        return vals, np.array(cols)
+
+    def active_pieces(self, x, p, active, band: float = np.inf, jacobian: bool = True):
+        """Clearance pieces of the active (corner, obstacle) pairs, evaluated pair by pair.
+
+        The same pieces as :attr:`pieces_fn` (tested equal), but only for the pairs in
+        force, so the cost follows the nearby obstacles and not the whole scene.
+
+        Returns
+        -------
+        values : (M,) array
+            ``sd_j(x_k) - d_w - m - rho`` [m] of the pieces below ``band``.
+        jac : (M, n) scipy.sparse.csr_matrix or None
+        group : (M,) int array
+            Row group of each piece.
+        bias : (M,) array
+            The soft-minimum bias of each piece's row.
+        index : (M,) int array
+            Position of each piece in the full :attr:`pieces_fn` vector.
+        """
+        import scipy.sparse as sp
+
+        x = np.asarray(x, dtype=float)
+        rho = p[self._rho_slice]
+        planes_all = p[self._plane_slice]
+        values, rows, cols, data, groups, bias, index = [], [], [], [], [], [], []
+        cache = {}
+        if not hasattr(self, "_piece_start"):
+            self._piece_start = {
+                gi: int(np.flatnonzero(self.piece_group == gi)[0])
+                for gi in np.unique(self.piece_group)
+            }
+        m = 0
+        for gi, grp in enumerate(self.groups):
+            if grp.name != "clearance" or not active[grp.start]:
+                continue
+            c, j = grp.corner, grp.obstacle
+            last = c == self.n_corners - 1
+            t = self._templates["last" if last else "mid"]
+            if c not in cache:
+                vals, xcols = self._corner_inputs(x, c)
+                Q, dQ = t[4](*vals)
+                cache[c] = (np.asarray(Q), np.asarray(dQ), xcols)
+            Q, dQ, xcols = cache[c]
+            K = len(Q)
+            obs = self.scene.obstacles[j]
+            if obs.analytic:
+                v, G = t[5][j](Q, rho[c])
+                v, G = np.asarray(v).ravel(), np.asarray(G)
+            else:
+                off = self._plane_offsets[(self.mesh_ids.index(j), c)]
+                pl = planes_all[off : off + 4 * K].reshape(K, 4, order="F")
+                v = np.sum(Q * pl[:, :3], axis=1) - pl[:, 3] - self._margin_total - rho[c]
+                G = pl[:, :3]
+            keep = np.flatnonzero(v < band)
+            if not len(keep):
+                continue
+            values.append(v[keep])
+            index.append(self._piece_start[gi] + keep)
+            groups.append(np.full(len(keep), gi))
+            bias.append(np.full(len(keep), math.log(K) / self.options.softmin_sharpness))
+            if jacobian:
+                # d v_k / d inputs = G_k . d Q_k / d inputs; vec(Q) is column-major
+                dQk = np.stack([dQ[keep + K * a] for a in range(3)], axis=1)  # (M, 3, ni)
+                J = np.einsum("ma,mai->mi", G[keep], dQk)
+                free = xcols >= 0
+                r, cc = np.nonzero(J[:, free])
+                rows.append(r + m)
+                cols.append(xcols[free][cc])
+                data.append(J[:, free][r, cc])
+            m += len(keep)
+        if not values:
+            empty = np.zeros(0)
+            jac = sp.csr_matrix((0, len(x))) if jacobian else None
+            none = np.zeros(0, dtype=int)
+            return empty, jac, none, empty, none
+        values = np.concatenate(values)
+        jac = None
+        if jacobian:
+            jac = sp.csr_matrix(
+                (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+                shape=(m, len(x)),
+            )
+        return values, jac, np.concatenate(groups), np.concatenate(bias), np.concatenate(index)
 
     def active_rows(self, x) -> np.ndarray:
         """Boolean mask of the constraint rows in force at iterate ``x`` (broad phase)."""

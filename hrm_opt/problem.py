@@ -552,10 +552,17 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
 def _check_goal(tf: Fields, task, robot: HRM, scene: Scene, base_position, base_yaw) -> None:
     goal = task.goal
     if len(scene):
-        sd = scene.signed_distance(goal[None])[0]
-        if sd < 0:
-            i = int(np.argmin([o.signed_distance(goal[None])[0] for o in scene]))
+        dists = [o.signed_distance(goal[None])[0] for o in scene]
+        i = int(np.argmin(dists))
+        if dists[i] < 0:
             raise tf.error("goal", f"lies inside obstacle '{scene.obstacles[i].name}'")
+        if dists[i] < robot.link_radius:
+            raise tf.error(
+                "goal",
+                f"is {dists[i] * 1000:.1f} mm from obstacle '{scene.obstacles[i].name}', closer "
+                f"than the link radius ({robot.link_radius * 1000:.1f} mm): the tip cannot get "
+                "there",
+            )
     heading = np.array([math.cos(base_yaw), math.sin(base_yaw), 0.0])
     if robot.has_platform:
         jt = robot.platform_joint_ids[0]

@@ -53,18 +53,33 @@ def test_jacobians_against_central_differences(po_x, name):
 def test_lagrangian_hessian_against_differences(po_x):
     _, po, x, p = po_x
     rng = np.random.default_rng(2)
-    lam = rng.normal(size=po.n_g)
-    lam_p = rng.normal(size=po.n_pieces) * 0.1
-    H = np.asarray(po.hess_lag_fn(x, p, lam, lam_p))
+    lam = rng.normal(size=len(po.base_rows))
+    H = np.asarray(po.hess_lag_base_fn(x, p, lam))
 
     def grad(z):
         gf = np.asarray(po.grad_f_fn(z, p)).ravel()
-        Jg = np.asarray(po.jac_g_fn(z, p))
-        Jp = np.asarray(po.jac_pieces_fn(z, p))
-        return gf - Jg.T @ lam - Jp.T @ lam_p
+        return gf - np.asarray(po.jac_base_fn(z, p)).T @ lam
 
     fd = _fd(grad, x, eps=1e-6)
     np.testing.assert_allclose(H, fd, atol=1e-4 * max(1.0, np.abs(fd).max()))
+
+
+def test_base_rows_are_the_non_clearance_rows(po_x):
+    _, po, x, p = po_x
+    g = np.asarray(po.g_fn(x, p)).ravel()
+    np.testing.assert_allclose(np.asarray(po.base_fn(x, p)).ravel(), g[po.base_rows])
+
+
+def test_pair_by_pair_pieces_equal_the_full_function(po_x):
+    _, po, x, p = po_x
+    active = np.ones(po.n_g, dtype=bool)
+    v, J, _, _, idx = po.active_pieces(x, p, active)
+    full = np.asarray(po.pieces_fn(x, p)).ravel()
+    np.testing.assert_allclose(v, full[idx], atol=1e-12)
+    np.testing.assert_allclose(J.toarray(), np.asarray(po.jac_pieces_fn(x, p))[idx], atol=1e-12)
+    # a band keeps only the pieces below it
+    vb, _, _, _, idxb = po.active_pieces(x, p, active, band=0.05)
+    assert np.all(vb < 0.05) and set(idxb) <= set(idx)
 
 
 def test_soft_minimum_rows_bound_their_pieces(po_x):

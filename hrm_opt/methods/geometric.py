@@ -136,13 +136,20 @@ class CornerChecker:
         )
         return np.vstack([env, link]), 0.5 * gaps
 
-    def clearance(self, t_prev, t_corner, t_next) -> tuple[float, np.ndarray | None, int]:
+    def clearance(
+        self, t_prev, t_corner, t_next, last: bool = False
+    ) -> tuple[float, np.ndarray | None, int]:
         """Clearance of the corner's 3DSE from the nearest obstacle [m].
+
+        ``last``: the corner is the path's last, so its outgoing link (which no later
+        corner covers) is sampled too.
 
         Returns ``(clearance, closest sample point or None, obstacle index or -1)``.
         """
         self.calls += 1
         pts, rho = self.samples(t_prev, t_corner, t_next)
+        if last:
+            pts = np.vstack([pts, segment_points(t_corner, t_next, self.fr_link)])
         reach = self.r + 0.1
         near = self.scene.nearby_aabb(pts.min(axis=0), pts.max(axis=0), reach)
         best = (math.inf, None, -1)
@@ -221,7 +228,7 @@ def update_nodes(
     def clear_at(nodes, cc):
         if cc < 0 or cc >= len(nodes) - 1:
             return math.inf, None, -1
-        return checker.clearance(*_corner_nodes(nodes, cc, virtual))
+        return checker.clearance(*_corner_nodes(nodes, cc, virtual), last=cc == len(nodes) - 2)
 
     def bends_ok(nodes, lo, hi):
         full = np.vstack([virtual, nodes])

@@ -95,6 +95,7 @@ class NlpSolver:
                     "tol": float(options.tol),
                     "constr_viol_tol": float(options.feasibility_tol),
                     "mu_strategy": "adaptive",
+                    "max_wall_time": float(options.time_limit),
                     "hessian_approximation": options.hessian,
                 },
             },
@@ -239,7 +240,7 @@ def finish_optimised(problem, po, out, initial, reference_curve_, timings, stats
         )
     path = po.path_from_x(x)
     last = str(stats.get("solver_status", ""))
-    if max_viol > 1e-5:
+    if max_viol > 1e-4:  # rows in their own units: 1e-4 ~ 6 um of link length
         binding = po.binding(x, p)
         status = Status.INFEASIBLE if "nfeasible" in last else Status.FAILED
         return PathPlan(

@@ -111,55 +111,46 @@ class SqpSolver:
         # SX versions of the problem's functions: fast to evaluate
         self.f = po.f_fn.expand()
         self.grad_f = po.grad_f_fn.expand()
-        self.g = po.g_fn.expand()
-        self.jac_g = po.jac_g_fn.expand()
-        self.pieces = po.pieces_fn.expand()
-        self.jac_pieces = po.jac_pieces_fn.expand()
-        self.hess_lag = po.hess_lag_fn.expand()
-        eq = np.zeros(po.n_g, dtype=bool)
-        base = np.zeros(po.n_g, dtype=bool)
+        # the base rows (link, bend, goal) and the pieces, as SX for fast evaluation
+        self.g = po.base_fn.expand()
+        self.jac_g = po.jac_base_fn.expand()
+        self.hess_lag = po.hess_lag_base_fn.expand()
+        nb = len(po.base_rows)
+        eq = np.zeros(nb, dtype=bool)
+        scale = np.ones(nb)
+        pos = {r: i for i, r in enumerate(po.base_rows)}
         for grp in po.groups:
-            if grp.equality:
-                eq[grp.start : grp.stop] = True
-            if grp.name != "clearance":
-                base[grp.start : grp.stop] = True
+            if grp.name == "clearance":
+                continue
+            for r in range(grp.start, grp.stop):
+                eq[pos[r]] = grp.equality
+                # every row in metres: link rows (|d|^2/L^2 - 1) ~ 2 e / L, bend rows ~
+                # angle, goal row ~ (tol^2 - e^2) / L^2; pieces are metres already
+                scale[pos[r]] = 0.5 * po.L if grp.name == "link" else po.L
         self.eq = eq
-        self.base = base
-        # every row in metres: link rows (|d|^2/L^2 - 1) ~ 2 e / L, bend rows ~ angle,
-        # goal row ~ (tol^2 - e^2) / L^2; pieces are metres already
-        scale = np.ones(po.n_g)
-        for grp in po.groups:
-            if grp.name == "link":
-                scale[grp.start : grp.stop] = 0.5 * po.L
-            elif grp.name in ("bend", "goal"):
-                scale[grp.start : grp.stop] = po.L
+        self.base = np.ones(nb, dtype=bool)
         self.scale = scale
         self.build_time_s = po.build_time_s + time.perf_counter() - t0
 
-    def _rows(self, x, p, sel_g, sel_k):
-        """Values of the selected rows, scaled: (eq values, ineq values)."""
+    def _rows(self, x, p, sel_g, active, jacobian=False):
+        """Model rows at ``x`` (metres): equalities, inequalities (base rows then pieces).
+
+        Returns ``(ge, gi, Je, Ji, n_base_ineq, piece_groups)``; the Jacobians are None
+        unless asked for.
+        """
         g = np.asarray(self.g(x, p)).reshape(-1) * self.scale
-        v = np.asarray(self.pieces(x, p)).reshape(-1)
+        v, Jv, grp, bias, idx = self.po.active_pieces(
+            x, p, active, band=self.band, jacobian=jacobian
+        )
         ge = g[sel_g & self.eq]
-        gi = np.concatenate([g[sel_g & ~self.eq], v[sel_k] - self.po.piece_bias[sel_k]])
-        return ge, gi
-
-    def _merit(self, x, p, sel_g, sel_k, mu) -> tuple[float, float, float]:
-        f = float(self.f(x, p))
-        ge, gi = self._rows(x, p, sel_g, sel_k)
-        viol = np.concatenate([np.abs(ge), np.maximum(-gi, 0.0)])
-        vmax = float(viol.max()) if len(viol) else 0.0
-        return f + mu * float(viol.sum()), f, vmax
-
-    def _select(self, x, p, active):
-        """Rows in the model at ``x``: base rows, pieces of nearby pairs within reach."""
-        sel_g = self.base & active
-        v = np.asarray(self.pieces(x, p)).reshape(-1)
-        pair_active = active[
-            np.array([self.po.groups[gi].start for gi in self.po.piece_group], dtype=int)
-        ]
-        sel_k = pair_active & (v < self.band)
-        return sel_g, sel_k
+        gb = g[sel_g & ~self.eq]
+        gi = np.concatenate([gb, v - bias])
+        Je = Ji = None
+        if jacobian:
+            Jg = sp.csr_matrix(self.jac_g(x, p).sparse()).multiply(self.scale[:, None]).tocsr()
+            Je = Jg[np.flatnonzero(sel_g & self.eq)]
+            Ji = sp.vstack([Jg[np.flatnonzero(sel_g & ~self.eq)], Jv], format="csr")
+        return ge, gi, Je, Ji, len(gb), idx
 
     def solve(self, x0, reference, options: SqpOptions) -> dict:
         import qpsolvers
@@ -170,19 +161,26 @@ class SqpSolver:
         n = len(x)
         p = po.parameters(x, reference)
         active = po.active_rows(x)
-        sel_g, sel_k = self._select(x, p, active)
+        sel_g = self.base
         mu = float(options.penalty)
         delta = float(options.trust_radius)
         lbx, ubx = po.lbx, po.ubx
         n_qp, n_acc, qp_time = 0, 0, 0.0
-        lam_g = np.zeros(po.n_g)
-        lam_k = np.zeros(po.n_pieces)
+        lam_g = np.zeros(len(self.eq))
         history: list[float] = []
         message = "iteration limit"
         converged = False
         it = 0
+        rows = None  # cached model rows at x (from the accepted trial point)
+        t_start = time.perf_counter()
         for it in range(options.max_iterations):
-            merit, f0, vmax = self._merit(x, p, sel_g, sel_k, mu)
+            if time.perf_counter() - t_start > options.time_limit:
+                message = f"time limit of {options.time_limit:g} s reached"
+                break
+            if rows is None:
+                rows = self._rows(x, p, sel_g, active, jacobian=True)
+            f0 = float(self.f(x, p))
+            merit, vmax = _l1(f0, rows[0], rows[1], mu)
             if not history or history[-1] != merit:
                 history.append(merit)  # one entry per accepted step
             # TrajOpt-style stop: feasible and the merit no longer improves meaningfully
@@ -196,22 +194,12 @@ class SqpSolver:
                 break
             gf = np.asarray(self.grad_f(x, p)).reshape(-1)
             # exact Hessian of the Lagrangian, convexified (eigenvalues clipped)
-            Hd = np.asarray(self.hess_lag(x, p, lam_g, lam_k))
+            Hd = np.asarray(self.hess_lag(x, p, lam_g))
             Hd = 0.5 * (Hd + Hd.T)
             w, V = np.linalg.eigh(Hd)
             w = np.maximum(w, 1e-6 * max(1.0, float(np.abs(w).max())))
             H = sp.csc_matrix((V * w) @ V.T)
-            g = np.asarray(self.g(x, p)).reshape(-1) * self.scale
-            Jg = sp.csr_matrix(self.jac_g(x, p).sparse()).multiply(self.scale[:, None]).tocsr()
-            v = np.asarray(self.pieces(x, p)).reshape(-1)
-            Jv = sp.csr_matrix(self.jac_pieces(x, p).sparse())
-            rows_e = np.flatnonzero(sel_g & self.eq)
-            rows_gi = np.flatnonzero(sel_g & ~self.eq)
-            rows_k = np.flatnonzero(sel_k)
-            ge = g[rows_e]
-            Je = Jg[rows_e]
-            gi = np.concatenate([g[rows_gi], v[rows_k] - po.piece_bias[rows_k]])
-            Ji = sp.vstack([Jg[rows_gi], Jv[rows_k]], format="csr")
+            ge, gi, Je, Ji, n_base, _ = rows
             ne, ni = len(ge), len(gi)
             lb_d = np.maximum(-delta, lbx - x)
             ub_d = np.minimum(delta, ubx - x)
@@ -280,23 +268,26 @@ class SqpSolver:
                 return self._out(
                     x, p, active, it, n_qp, n_acc, qp_time, "NaN in the iterate", nan=True
                 )
-            merit_new, _, _ = self._merit(x_new, p, sel_g, sel_k, mu)
+            # rows at x + d (re-selected: pieces entering the band count too)
+            rows_new = self._rows(x_new, p, sel_g, active, jacobian=True)
+            ge_n, gi_n, _, Ji_n, _, _ = rows_new
+            merit_new, _ = _l1(float(self.f(x_new, p)), ge_n, gi_n, mu)
             # second-order correction against the Maratos effect: a least-squares step
             # back onto the equalities and the violated inequalities at x + d
-            ge_n, gi_n = self._rows(x_new, p, sel_g, sel_k)
             bad_i = gi_n < 0
             soc = "-"
             if ne or np.any(bad_i):
-                Jb = sp.vstack([Je, Ji[np.flatnonzero(bad_i)]]).toarray()
+                Jb = sp.vstack([Je, Ji_n[np.flatnonzero(bad_i)]]).toarray()
                 rhs = -np.concatenate([ge_n, gi_n[bad_i]])
                 d_c = np.linalg.lstsq(Jb, rhs, rcond=None)[0]
                 soc = f"rej{np.abs(d_c).max():.2g}"
                 if np.all(np.isfinite(d_c)) and np.abs(d + d_c).max() <= 1.5 * delta:
                     x_soc = x_new + d_c
-                    merit_soc, _, _ = self._merit(x_soc, p, sel_g, sel_k, mu)
+                    rows_soc = self._rows(x_soc, p, sel_g, active, jacobian=True)
+                    merit_soc, _ = _l1(float(self.f(x_soc, p)), rows_soc[0], rows_soc[1], mu)
                     soc = f"no{merit_soc - merit_new:.2g}"
                     if merit_soc < merit_new:
-                        x_new, merit_new = x_soc, merit_soc
+                        x_new, merit_new, rows_new = x_soc, merit_soc, rows_soc
                         soc = "yes"
             actual = merit - merit_new
             step = float(np.abs(d).max())
@@ -319,26 +310,30 @@ class SqpSolver:
             ratio = actual / pred
             if ratio > 0.1:
                 x = x_new
+                rows = rows_new
                 n_acc += 1
                 if ratio > 0.4:
                     delta = min(delta * 2.0, 0.2)
                 # QP duals -> multipliers of the rows (f - lam' g, scaled rows unscaled)
-                lam_g = np.zeros(po.n_g)
-                lam_k = np.zeros(po.n_pieces)
+                lam_g = np.zeros(len(self.eq))
                 if ne and sol.y is not None:
+                    rows_e = np.flatnonzero(sel_g & self.eq)
                     lam_g[rows_e] = -np.asarray(sol.y) * self.scale[rows_e]
                 if ni and sol.z is not None:
                     zi = np.asarray(sol.z)
-                    lam_g[rows_gi] = zi[: len(rows_gi)] * self.scale[rows_gi]
-                    lam_k[rows_k] = zi[len(rows_gi) :]
+                    rows_gi = np.flatnonzero(sel_g & ~self.eq)
+                    lam_g[rows_gi] = zi[:n_base] * self.scale[rows_gi]
                 # refresh nearby sets, linearisations and the rows in the model
                 active = po.active_rows(x) | active
-                p = po.parameters(x, reference)
-                sel_g, sel_k = self._select(x, p, active)
+                p_new = po.parameters(x, reference)
+                if not np.array_equal(p_new, p) or not np.array_equal(self.base & active, sel_g):
+                    rows = None  # the model rows change with the parameters
+                p = p_new
+                sel_g = self.base
             else:
                 delta *= 0.5
                 if delta < options.min_trust_radius:
-                    _, _, vmax = self._merit(x, p, sel_g, sel_k, mu)
+                    _, vmax = _l1(f0, rows[0], rows[1], mu)
                     if vmax <= options.feasibility_tol:
                         converged = True
                         message = "converged (trust region)"
@@ -364,6 +359,13 @@ class SqpSolver:
             "nan": nan,
             "converged": False,
         }
+
+
+def _l1(f: float, ge: np.ndarray, gi: np.ndarray, mu: float) -> tuple[float, float]:
+    """l1 merit ``f + mu |violation|_1`` and the largest violation."""
+    viol = np.concatenate([np.abs(ge), np.maximum(-gi, 0.0)])
+    vmax = float(viol.max()) if len(viol) else 0.0
+    return f + mu * float(viol.sum()), vmax
 
 
 def _solver_settings(name: str) -> dict:
