@@ -189,11 +189,15 @@ class CornerClearance:
 
 
 def corner_clearance(
-    pieces: EnvelopePieces, scene, reach: float = 0.2, corner: int = -1
+    pieces: EnvelopePieces, scene, reach: float = 0.2, corner: int = -1, near=None
 ) -> CornerClearance:
-    """Clearance of one corner's 3DSE from the obstacles within ``reach`` [m] (broad phase)."""
-    lo, hi = pieces.aabb()
-    near = scene.nearby(lo, hi, reach)
+    """Clearance of one corner's 3DSE from the obstacles within ``reach`` [m] (broad phase).
+
+    ``near`` (obstacle indices) replaces the broad-phase query when given.
+    """
+    if near is None:
+        lo, hi = pieces.aabb()
+        near = scene.nearby(lo, hi, reach)
     best = CornerClearance(math.inf, -1, corner, np.full(3, np.nan), np.full(3, np.nan))
     for geom in pieces.geometries:
         q = scene.distance(geom, pieces.transform, near)
@@ -228,24 +232,59 @@ def path_clearance(nodes, link_length: float, link_radius: float, scene, heading
         P = np.vstack([P[0] - link_length * h / np.linalg.norm(h), P])
     best = CornerClearance(math.inf, -1, -1, np.full(3, np.nan), np.full(3, np.nan))
     offset = 1 if heading is not None else 0
+    # Cheap lower bounds first: each 3DSE lies in the right prism (height +-1.01 d_w) over
+    # a hexagon-plus-edges polygon circumscribing its corner triangle
+    # (T_i - L e_in, T_i, T_i + L e_out) grown by 1.01 d_w (the pieces exceed the exact
+    # region by less than 0.3 %). Corners are refined with their exact pieces in the order
+    # of these bounds, and the rest skipped once a positive bound exceeds the best found:
+    # the result is the same as refining every corner, at a fraction of the cost.
+    candidates = []
+    r = link_radius
     for i in range(1, len(P) - 1):
-        env = SafetyEnvelope.from_nodes(P[i - 1], P[i], P[i + 1], link_length, link_radius)
-        c = corner_clearance(envelope_pieces(env), scene, reach, corner=i - offset)
+        env = SafetyEnvelope.from_nodes(P[i - 1], P[i], P[i + 1], link_length, r)
+        a = env.alpha
+        tri = np.array(
+            [
+                [-link_length, 0.0],
+                [0.0, 0.0],
+                [link_length * math.cos(a), link_length * math.sin(a)],
+            ]
+        )
+        rot, org = np.asarray(env.rotation), np.asarray(env.origin)
+        world = org + tri @ rot[:, :2].T
+        near = scene.nearby(world.min(axis=0) - 1.5 * r, world.max(axis=0) + 1.5 * r, reach)
+        if len(near) == 0:
+            continue
+        hull = _prism(_circumscribed(tri, 1.01 * r, 6), 1.01 * r)
+        bound = scene.distance(hull, coal.Transform3s(rot, org), near).distance
+        candidates.append((bound, i, env, near))
+    candidates.sort(key=lambda c: c[0])
+    for bound, i, env, near in candidates:
+        # (a bound <= 0 proves nothing: penetration depths of a union are not the
+        # minimum over its parts, so such corners are always refined)
+        if bound > 0 and bound >= best.distance:
+            break
+        c = corner_clearance(envelope_pieces(env), scene, reach, corner=i - offset, near=near)
         if c.distance < best.distance:
             best = c
     # the first and last links at rest on their segments (capsules)
     for a, b, idx in ((P[0], P[1], -1), (P[-2], P[-1], len(P) - 2 - offset)):
-        length = float(np.linalg.norm(b - a))
-        from hrm_opt.scene import rotation_from_axis
-
-        cap = coal.Capsule(link_radius, length)
-        tf = coal.Transform3s(rotation_from_axis(b - a), 0.5 * (a + b))
         lo = np.minimum(a, b) - link_radius
         hi = np.maximum(a, b) + link_radius
-        q = scene.distance(cap, tf, scene.nearby(lo, hi, reach))
+        q = _capsule_distance(scene, a, b, link_radius, scene.nearby(lo, hi, reach))
         if q.distance < best.distance:
             best = CornerClearance(q.distance, q.obstacle, idx, q.point_query, q.point_obstacle)
     return best
+
+
+def _capsule_distance(scene, a, b, radius: float, near):
+    """Scene distance of the capsule of ``radius`` [m] around the segment ``a b`` [m]."""
+    from hrm_opt.scene import rotation_from_axis
+
+    cap = coal.Capsule(radius, float(np.linalg.norm(b - a)))
+    axis = b - a if np.linalg.norm(b - a) > 1e-12 else np.array([0.0, 0.0, 1.0])
+    tf = coal.Transform3s(rotation_from_axis(axis), 0.5 * (a + b))
+    return scene.distance(cap, tf, near)
 
 
 def brute_force_clearance(envelope: SafetyEnvelope, scene, spacing: float = 0.002) -> float:

@@ -124,6 +124,32 @@ def _cmd_solve(args) -> int:
     return EXIT_OK if result.success else EXIT_FAILED
 
 
+# ---------------------------------------------------------------- bench
+def _cmd_bench(args) -> int:
+    import json
+
+    from hrm_opt.bench import SECTIONS, format_report, run_benchmarks
+
+    sections = SECTIONS if not args.only else tuple(args.only.split(","))
+    bad = [s for s in sections if s not in SECTIONS]
+    if bad:
+        raise BadInputError(
+            f"unknown section {bad[0]!r} (known: {', '.join(SECTIONS)})", field="--only"
+        )
+
+    def progress(section):
+        if not args.json_only:
+            print(f"running {section} ...", file=sys.stderr, flush=True)
+
+    report = run_benchmarks(sections, quick=args.quick, progress=progress)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=1)
+    if not args.json_only:
+        print(format_report(report))
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- envelope
 def _cmd_envelope(args) -> int:
     from hrm_opt.envelope import ALPHA_MAX, summarize
@@ -240,6 +266,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--qp-solver", default=None, help="QP backend of the sqp method (qpsolvers name)"
     )
     solve_p.set_defaults(func=_cmd_solve)
+
+    bench = sub.add_parser("bench", help="measure the speed targets (medians with spread)")
+    bench.add_argument("--quick", action="store_true", help="3 repeats instead of 11")
+    bench.add_argument("--only", default="", help="comma-separated sections")
+    bench.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
+    bench.add_argument("--json-only", action="store_true", help="print nothing but errors")
+    bench.set_defaults(func=_cmd_bench)
 
     for register in _REGISTRY:
         register(sub)

@@ -109,6 +109,7 @@ from typing import Any
 
 import numpy as np
 
+from hrm_opt._linalg import cross3
 from hrm_opt.exceptions import BadInputError
 
 __all__ = [
@@ -350,7 +351,7 @@ def deflection_angle(t_prev: Any, t_corner: Any, t_next: Any) -> float:
     if n1 == 0.0 or n2 == 0.0:
         raise BadInputError("two consecutive nodes coincide", field="nodes")
     d1, d2 = v1 / n1, v2 / n2
-    return float(math.atan2(np.linalg.norm(np.cross(d1, d2)), float(d1 @ d2)))
+    return float(math.atan2(np.linalg.norm(cross3(d1, d2)), float(d1 @ d2)))
 
 
 # ---------------------------------------------------------------------------------------
@@ -749,21 +750,21 @@ def _sample_pieces(pieces: list[_Piece], n: int) -> np.ndarray:
 def _frame_from_directions(d1: np.ndarray, d2: np.ndarray) -> np.ndarray:
     """Rotation (3, 3) whose columns are the corner frame's x, y, z in world."""
     x = d1 / np.linalg.norm(d1)
-    zc = np.cross(x, d2)
+    zc = cross3(x, d2)
     nz = np.linalg.norm(zc)
     if nz > STRAIGHT_TOL:
         z = zc / nz
         # re-orthogonalise: for nearly straight corners zc carries cancellation error
         z = z - (z @ x) * x
         z /= np.linalg.norm(z)
-        y = np.cross(z, x)
+        y = cross3(z, x)
     else:
         k = int(np.argmin(np.abs(x)))
         e = np.zeros(3)
         e[k] = 1.0
         y = e - (e @ x) * x
         y /= np.linalg.norm(y)
-        z = np.cross(x, y)
+        z = cross3(x, y)
     return np.column_stack([x, y, z])
 
 
@@ -870,7 +871,7 @@ class SafetyEnvelope:
                         field=name,
                     )
         d1, d2 = v1 / l1, v2 / l2
-        alpha = float(math.atan2(np.linalg.norm(np.cross(d1, d2)), float(d1 @ d2)))
+        alpha = float(math.atan2(np.linalg.norm(cross3(d1, d2)), float(d1 @ d2)))
         return cls(
             alpha=alpha,
             origin=t1,

@@ -20,6 +20,7 @@ import casadi as ca
 import coal
 import numpy as np
 
+from hrm_opt._linalg import cross3
 from hrm_opt.exceptions import BadInputError
 
 __all__ = [
@@ -49,9 +50,9 @@ def rotation_from_axis(axis) -> np.ndarray:
         raise BadInputError(f"axis must be a non-zero finite vector, got {axis!r}")
     z = z / n
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
+    x = cross3(helper, z)
     x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
+    return np.column_stack([x, cross3(z, x), z])
 
 
 @dataclass(frozen=True, eq=False)

@@ -94,3 +94,32 @@ def test_path_clearance_and_broad_phase_cost():
     result = path_clearance(nodes, L, R, Scene([*posts, near]), heading=[1, 0, 0])
     assert result.distance == pytest.approx(0.12 - 0.04 - R, abs=5e-4)
     assert Scene([*posts, near]).obstacles[result.obstacle].name == "near"
+
+
+def test_pruned_path_clearance_equals_refining_every_corner():
+    """The capsule lower bounds only skip corners: the result equals the exhaustive one."""
+    rng = np.random.default_rng(11)
+    for _ in range(15):
+        nodes = [np.zeros(3)]
+        d = np.array([1.0, 0.0, 0.0])
+        for _ in range(8):
+            nodes.append(nodes[-1] + L * d)
+            d = d + np.r_[0.0, rng.uniform(-0.5, 0.5, 2)]
+            d /= np.linalg.norm(d)
+        nodes = np.array(nodes)
+        scene = _random_scene(rng, n=6)
+        for o in scene.obstacles:  # move the scene along the path
+            o.transform.setTranslation(o.transform.getTranslation() + nodes[rng.integers(9)])
+        scene = Scene(scene.obstacles)
+        fast = path_clearance(nodes, L, R, scene, reach=1.0)
+        exhaustive = min(
+            corner_clearance(
+                envelope_pieces(SafetyEnvelope.from_nodes(*nodes[i - 1 : i + 2], L, R)),
+                scene,
+                reach=1.0,
+            ).distance
+            for i in range(1, len(nodes) - 1)
+        )
+        ends = path_clearance(nodes[:2], L, R, scene, reach=1.0).distance
+        ends = min(ends, path_clearance(nodes[-2:], L, R, scene, reach=1.0).distance)
+        assert fast.distance == pytest.approx(min(exhaustive, ends), abs=1e-12)

@@ -136,3 +136,25 @@ def test_other_qp_backends(cylinders, solver):
         pytest.skip(f"{solver} not installed")
     r = solve(cylinders, "sqp", options={"qp_solver": solver})
     assert r.success, r.message
+
+
+SHIPPED = sorted(p.stem for p in (ROOT / "problems").glob("*.toml"))
+
+
+@pytest.mark.parametrize("name", [n for n in SHIPPED if n != "paper_cylinders"])
+def test_every_method_on_every_shipped_problem_is_certified(name):
+    """No method claims success that the certifier does not confirm, on any problem."""
+    problem = load_problem(ROOT / "problems" / f"{name}.toml")
+    for method in available_methods():
+        r = solve(
+            problem, method, options={"time_limit": 20.0} if method in ("nlp", "sqp") else None
+        )
+        assert r.status in set(Status), (name, method)
+        assert r.message, (name, method)
+        if r.nodes is not None:
+            assert r.certificate is not None, (name, method)
+        if r.success:
+            assert r.certificate["passed"], (name, method)
+            assert r.min_clearance_m >= 0, (name, method)
+        elif r.certificate is not None and r.status == Status.COLLISION:
+            assert r.certificate["min_clearance_m"] < 0, (name, method)

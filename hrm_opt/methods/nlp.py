@@ -109,7 +109,11 @@ class NlpSolver:
         active = po.active_rows(x)
         statuses, iterations, solver_time = [], 0, 0.0
         lam_g = None
+        t_start = time.perf_counter()
         for outer in range(max(1, options.outer_iterations)):
+            if outer and time.perf_counter() - t_start > options.time_limit:
+                statuses.append(f"time limit of {options.time_limit:g} s reached")
+                break
             lbg, ubg = po.bounds(active)
             args = {"x0": x, "p": p, "lbx": po.lbx, "ubx": po.ubx, "lbg": lbg, "ubg": ubg}
             if lam_g is not None:

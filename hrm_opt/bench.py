@@ -1,0 +1,289 @@
+"""The benchmark suite behind ``hrm-opt bench``: where the speed targets are measured.
+
+Every figure is the median over repeats with its spread (interquartile range and
+min..max), on one core, after warm-up; functions are built once and the build time is
+reported apart. Targets are the ones the issues set; a missed target is reported as
+missed, never hidden — nothing here fails a test.
+
+Sections
+--------
+``kinematics``
+    Pinocchio FK vs our POE vs the CasADi FK for one configuration of ``hrm18``.
+``envelope``
+    3DSE exact membership and signed distance of 1e5 points; the CasADi smooth form,
+    value + gradients for one corner and 100 points (target 0.2 ms).
+``clearance``
+    Whole-path 3DSE clearance with coal, 20 corners vs 50 cylinders (target 5 ms).
+``methods``
+    ``geometric`` on ``paper_cylinders`` (target 50 ms, reference planning excluded and
+    reported apart) and ``blade_row``; ``nlp`` (target 300 ms) and ``sqp`` (target
+    100 ms) on ``paper_cylinders`` warm-started from the reference with the CasADi
+    functions built once; the certifier.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
+
+ROOT = Path(__file__).resolve().parent.parent
+SECTIONS = ("kinematics", "envelope", "clearance", "methods")
+
+
+@dataclass
+class Measurement:
+    """One benchmark figure.
+
+    Attributes
+    ----------
+    section, name : str
+    median_ms, q1_ms, q3_ms, min_ms, max_ms : float
+        Statistics over ``repeats`` timings [ms].
+    repeats : int
+    target_ms : float or None
+        The target the issues set, if any.
+    extra : dict
+        Further figures (build times, iteration counts, ...).
+    """
+
+    section: str
+    name: str
+    median_ms: float
+    q1_ms: float
+    q3_ms: float
+    min_ms: float
+    max_ms: float
+    repeats: int
+    target_ms: float | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def met(self) -> bool | None:
+        return None if self.target_ms is None else self.median_ms <= self.target_ms
+
+
+def _stats(section, name, times_s, target_ms=None, **extra) -> Measurement:
+    t = 1e3 * np.asarray(times_s, dtype=float)
+    q1, med, q3 = np.percentile(t, [25, 50, 75])
+    return Measurement(
+        section, name, float(med), float(q1), float(q3), float(t.min()), float(t.max()),
+        len(t), target_ms, extra,
+    )  # fmt: skip
+
+
+def _time(fn: Callable, repeats: int, number: int = 1) -> list[float]:
+    fn()  # warm-up
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        out.append((time.perf_counter() - t0) / number)
+    return out
+
+
+def bench_kinematics(repeats: int) -> list[Measurement]:
+    from hrm_opt.robot import HRM
+
+    robot = HRM.from_urdf(ROOT / "models" / "urdf" / "hrm18.urdf")
+    q = np.random.default_rng(0).uniform(-0.3, 0.3, robot.nq)
+    poe, cas = robot.poe, robot.casadi
+    runs = (
+        ("Pinocchio FK (tip pose)", lambda: robot.tip_pose(q)),
+        ("POE FK (tip pose, numpy)", lambda: poe.fk(q)),
+        ("CasADi FK (tip pose, VM)", lambda: cas.tip(q)),
+    )
+    return [_stats("kinematics", name, _time(fn, repeats, 200)) for name, fn in runs]
+
+
+def bench_envelope(repeats: int) -> list[Measurement]:
+    import casadi as ca
+
+    from hrm_opt import envelope as ev
+
+    rng = np.random.default_rng(0)
+    L, r, a = 0.1285, 0.05, math.radians(60.0)
+    nodes = np.array([[-L, 0, 0], [0.0, 0, 0], [L * math.cos(a), L * math.sin(a), 0.0]])
+    env = ev.SafetyEnvelope.from_nodes(*nodes, L, r)
+    pts = rng.uniform([-L - r, -r, -r], [L + r, L + r, r], (100_000, 3))
+    t_in = _time(lambda: env.contains(pts), repeats)
+    t_sd = _time(lambda: env.signed_distance(pts), repeats)
+    out = [
+        _stats("envelope", "contains, 1e5 points", t_in, 20.0),
+        _stats("envelope", "signed_distance, 1e5 points", t_sd),
+    ]
+    P = rng.uniform([-0.2, -0.08, -0.08], [0.15, 0.2, 0.08], (100, 3)).T.copy()
+    args = [ca.DM(v) for v in (nodes[0], nodes[1], nodes[2], P)]
+    t0 = time.perf_counter()
+    F = ev.clearance_function(L, r, 100)
+    build = time.perf_counter() - t0
+    out.append(
+        _stats("envelope", "CasADi smooth value+grad, 1 corner x 100 pts (VM)",
+               _time(lambda: F(*args), repeats, 20), 0.2, build_s=build)
+    )  # fmt: skip
+    try:
+        t0 = time.perf_counter()
+        Fj = ev.clearance_function(L, r, 100, jit=True)
+        Fj(*args)
+        build = time.perf_counter() - t0
+        out.append(
+            _stats("envelope", "CasADi smooth value+grad, 1 corner x 100 pts (JIT)",
+                   _time(lambda: Fj(*args), repeats, 50), 0.2, build_s=build)
+        )  # fmt: skip
+    except Exception as exc:  # no compiler: say so
+        out.append(_stats("envelope", f"JIT unavailable ({type(exc).__name__})", [math.nan]))
+    return out
+
+
+def bench_clearance(repeats: int) -> list[Measurement]:
+    from hrm_opt.clearance import path_clearance
+    from hrm_opt.scene import Cylinder, Scene
+
+    rng = np.random.default_rng(1)
+    L, r = 0.1285, 0.05
+    # a 20-corner path with bends of up to 20 deg, and 50 posts around (not on) it
+    nodes = [np.zeros(3)]
+    d = np.array([1.0, 0.0, 0.0])
+    for _ in range(21):
+        nodes.append(nodes[-1] + L * d)
+        ang = rng.uniform(-0.35, 0.35, 2)
+        d = d + np.array([0.0, math.sin(ang[0]), math.sin(ang[1])])
+        d /= np.linalg.norm(d)
+    nodes = np.array(nodes)
+    obstacles = []
+    while len(obstacles) < 50:
+        c = nodes[rng.integers(len(nodes))] + rng.uniform(-0.5, 0.5, 3)
+        if np.min(np.linalg.norm(nodes - c, axis=1)) > 0.12:
+            obstacles.append(Cylinder.make(f"c{len(obstacles)}", c, [0, 0, 1], 0.04, 0.3))
+    scene = Scene(obstacles)
+    path_clearance(nodes, L, r, scene)
+    times = _time(lambda: path_clearance(nodes, L, r, scene), repeats)
+    return [_stats("clearance", "path clearance, 20 corners x 50 cylinders (coal)", times, 5.0)]
+
+
+def bench_methods(repeats: int) -> list[Measurement]:
+    from hrm_opt.certifier import certify_path
+    from hrm_opt.methods.geometric import solve_geometric
+    from hrm_opt.methods.nlp import NlpOptions, solve_nlp
+    from hrm_opt.methods.sqp import SqpOptions, solve_sqp
+    from hrm_opt.problem import load_problem
+
+    out = []
+    cyl = load_problem(ROOT / "problems" / "paper_cylinders.toml")
+    blade = load_problem(ROOT / "problems" / "blade_row.toml")
+    for prob, target in ((cyl, 50.0), (blade, None)):
+        plans = []
+
+        def run(prob=prob, plans=plans):
+            plans.append(solve_geometric(prob, None, 0))
+
+        times = _time(run, repeats)
+        ref = [p.timings.get("reference_s", math.nan) for p in plans]
+        out.append(
+            _stats("methods", f"geometric on {prob.name} (excl. reference)",
+                   [p.solve_time_s for p in plans[1:]] or times, target,
+                   reference_planning_ms=1e3 * float(np.median(ref)), status=plans[-1].status.value)
+        )  # fmt: skip
+    for name, fn, opts, target in (
+        ("nlp", solve_nlp, NlpOptions(warm_start="reference"), 300.0),
+        ("sqp", solve_sqp, SqpOptions(warm_start="reference"), 100.0),
+    ):
+        t0 = time.perf_counter()
+        first = fn(cyl, opts, 0)  # builds and caches the CasADi functions
+        build = first.timings.get("build_s", math.nan)
+        plans = [fn(cyl, opts, 0) for _ in range(repeats)]
+        iters = [p.stats.get("iterations", p.stats.get("qp_count", 0)) for p in plans]
+        out.append(
+            _stats("methods", f"{name} on paper_cylinders (warm from reference, built once)",
+                   [p.solve_time_s for p in plans], target, build_s=build,
+                   first_call_s=time.perf_counter() - t0, status=plans[-1].status.value,
+                   iterations=int(np.median(iters)) if iters else 0)
+        )  # fmt: skip
+    plan = solve_geometric(cyl, None, 0)
+    if plan.path is not None:
+        times = _time(lambda: certify_path(cyl, plan.path), max(3, repeats // 2))
+        out.append(_stats("methods", "certifier on paper_cylinders (geometric path)", times))
+    return out
+
+
+_RUNNERS = {
+    "kinematics": bench_kinematics,
+    "envelope": bench_envelope,
+    "clearance": bench_clearance,
+    "methods": bench_methods,
+}
+
+
+def run_benchmarks(sections=SECTIONS, quick: bool = False, progress=None) -> dict:
+    """Run the benchmark sections; returns ``{"machine": ..., "measurements": [...]}``.
+
+    Parameters
+    ----------
+    sections : iterable of str
+        Subset of :data:`SECTIONS`.
+    quick : bool
+        Fewer repeats (3 instead of 11), for a smoke run.
+    progress : callable, optional
+        Called with each section name before it runs.
+    """
+    import casadi
+    import coal
+    import pinocchio
+
+    repeats = 3 if quick else 11
+    machine = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "numpy": np.__version__,
+        "pinocchio": pinocchio.__version__,
+        "coal": getattr(coal, "__version__", "?"),
+        "casadi": casadi.__version__,
+        "repeats": repeats,
+    }
+    ms = []
+    for s in sections:
+        if progress is not None:
+            progress(s)
+        ms.extend(_RUNNERS[s](repeats))
+    return {"machine": machine, "measurements": [asdict(m) | {"met": m.met} for m in ms]}
+
+
+def format_report(report: dict) -> str:
+    """The benchmark report as a text table (median, IQR, min..max, target)."""
+    m = report["machine"]
+    lines = [
+        f"python {m['python']} on {m['machine']} ({m['cpus']} cpus), numpy {m['numpy']}, "
+        f"pinocchio {m['pinocchio']}, coal {m['coal']}, casadi {m['casadi']}; "
+        f"{m['repeats']} repeats",
+        f"{'benchmark':<62} {'median':>9} {'IQR':>17} {'min..max':>19}  target",
+    ]
+    section = None
+    for r in report["measurements"]:
+        if r["section"] != section:
+            section = r["section"]
+            lines.append(f"[{section}]")
+        tgt = ""
+        if r["target_ms"] is not None:
+            tgt = f"{r['target_ms']:g} ms {'met' if r['met'] else 'MISSED'}"
+        lines.append(
+            f"  {r['name']:<60} {r['median_ms']:>7.3f}ms "
+            f"{r['q1_ms']:>7.3f}..{r['q3_ms']:<7.3f}ms "
+            f"{r['min_ms']:>8.3f}..{r['max_ms']:<8.3f}ms  {tgt}"
+        )
+        extra = {k: v for k, v in r["extra"].items()}
+        if extra:
+            parts = [
+                f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in extra.items()
+            ]
+            lines.append("      " + ", ".join(parts))
+    return "\n".join(lines)
