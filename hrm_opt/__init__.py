@@ -9,8 +9,15 @@ import logging
 
 from hrm_opt._version import __version__
 from hrm_opt.cable import CableDrive, CableModel
+from hrm_opt.certifier import Certificate, certify_path
+from hrm_opt.compare import compare, summarize
+from hrm_opt.envelope import SafetyEnvelope
 from hrm_opt.exceptions import BadInputError, HrmOptError, SolverError, UnsupportedModelError
+from hrm_opt.families import family_problems
 from hrm_opt.kinematics import CasadiKinematics, POEKinematics
+from hrm_opt.methods import available_methods, solve
+from hrm_opt.problem import Problem, load_problem, parse_problem
+from hrm_opt.result import Result, Status
 from hrm_opt.robot import HRM, JointLimitError
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
@@ -27,4 +34,17 @@ __all__ = [
     "BadInputError",
     "UnsupportedModelError",
     "SolverError",
+    "SafetyEnvelope",
+    "Problem",
+    "load_problem",
+    "parse_problem",
+    "Result",
+    "Status",
+    "Certificate",
+    "certify_path",
+    "available_methods",
+    "solve",
+    "compare",
+    "summarize",
+    "family_problems",
 ]

@@ -69,6 +69,8 @@ class Certificate:
         most this much.
     time_s : float
         Time spent certifying [s].
+    extra : dict
+        Task-specific figures (scans: per-point tip and camera-axis errors).
     """
 
     passed: bool
@@ -89,6 +91,7 @@ class Certificate:
     step_m: float = 0.0
     max_point_motion_m: float = 0.0
     time_s: float = 0.0
+    extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -353,3 +356,95 @@ def certify_path(problem, path: NodePath, margin: float = 0.0, step: float | Non
     poly = np.vstack([problem.robot.nodes(window.q0)[:-1], path.nodes])
     cert = certify_trajectory(problem, d, qs, nodes_poly=poly, margin=margin)
     return cert, d, qs
+
+
+def certify_scan(problem, qs, *, max_step: float = 0.01, margin: float = 0.0) -> Certificate:
+    """Certify a scan: every configuration and the straight joint-space moves between them.
+
+    Parameters
+    ----------
+    problem : Problem
+        A ``kind = "scan"`` problem (its scan path gives the targets and camera axes).
+    qs : (M, nq) array_like
+        One configuration per scan point [rad] (NaN rows: points the method failed).
+    max_step : float
+        Largest joint change between replayed samples [rad]. Default 0.01.
+    margin : float
+        Required clearance [m].
+
+    Returns
+    -------
+    Certificate
+        Clearance, bends and limits over the dense replay (``clearance_at`` is the
+        fractional scan-point index), plus in ``extra``: per-point tip position error
+        [m] and camera-axis error [deg] (Pinocchio FK), their max and median.
+    """
+    task = problem.task
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    robot = problem.robot
+    targets = np.asarray(task.path.positions, dtype=float)
+    axes = np.asarray(task.path.axes, dtype=float)
+    if len(qs) != len(targets):
+        raise ValueError(f"{len(qs)} configurations for {len(targets)} scan points")
+    ok = np.all(np.isfinite(qs), axis=1)
+    # dense replay: from the initial configuration through every solved point
+    chain = [np.asarray(task.initial, dtype=float)]
+    at = [-1.0]
+    dense, dense_at = [chain[0]], [-1.0]
+    for k in np.flatnonzero(ok):
+        a, b = chain[-1], qs[k]
+        n = max(1, int(math.ceil(float(np.abs(b - a).max()) / max_step)))
+        s = np.arange(1, n + 1) / n
+        dense.extend(a + si * (b - a) for si in s)
+        dense_at.extend(at[-1] + si * (k - at[-1]) for si in s)
+        chain.append(b)
+        at.append(float(k))
+    cert = Certifier(problem, margin).check(np.array(dense), at=np.array(dense_at))
+    # the task at every scan point, from Pinocchio
+    e_pos = np.full(len(qs), np.nan)
+    e_ax = np.full(len(qs), np.nan)
+    for k in np.flatnonzero(ok):
+        nodes = robot.nodes(qs[k])
+        e_pos[k] = float(np.linalg.norm(nodes[-1] - targets[k]))
+        d = nodes[-1] - nodes[-2]
+        cosang = float(d @ axes[k]) / (np.linalg.norm(d) * np.linalg.norm(axes[k]))
+        e_ax[k] = math.degrees(math.acos(max(-1.0, min(1.0, cosang))))
+    failures = list(cert.failures)
+    missed = np.flatnonzero(~ok)
+    if len(missed):
+        failures.append(f"{len(missed)} scan point(s) not solved (first: point {missed[0]})")
+    tol_p, tol_a = task.position_tolerance, task.axis_tolerance_deg
+    bad_p = np.flatnonzero(ok & (e_pos > tol_p))
+    if len(bad_p):
+        failures.append(
+            f"tip error {e_pos[bad_p[0]] * 1000:.3f} mm > {tol_p * 1000:.3f} mm at point {bad_p[0]}"
+        )
+    if task.orientation:
+        bad_a = np.flatnonzero(ok & (e_ax > tol_a))
+        if len(bad_a):
+            failures.append(
+                f"camera axis off by {e_ax[bad_a[0]]:.2f} deg > {tol_a:.2f} deg at point {bad_a[0]}"
+            )
+    # regional limits of eq. (16)
+    limits = task.bend_limits(robot)
+    worst = 0.0
+    for k in np.flatnonzero(ok):
+        over = robot.bend_angles(qs[k]) - limits
+        worst = max(worst, float(over.max()))
+    if worst > 1e-6:
+        failures.append(f"regional bend limit exceeded by {math.degrees(worst):.3f} deg")
+    cert.failures = failures
+    cert.passed = not failures
+    if cert.status == "success" and failures:
+        cert.status = "infeasible"
+    fin_p, fin_a = e_pos[ok], e_ax[ok]
+    cert.extra = {
+        "position_error_m": e_pos.tolist(),
+        "axis_error_deg": e_ax.tolist(),
+        "position_error_max_m": float(fin_p.max()) if len(fin_p) else math.nan,
+        "position_error_median_m": float(np.median(fin_p)) if len(fin_p) else math.nan,
+        "axis_error_max_deg": float(fin_a.max()) if len(fin_a) else math.nan,
+        "axis_error_median_deg": float(np.median(fin_a)) if len(fin_a) else math.nan,
+        "unsolved_points": missed.tolist(),
+    }
+    return cert

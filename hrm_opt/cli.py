@@ -258,7 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve_p = sub.add_parser("solve", help="solve a problem with a method, certified")
     solve_p.add_argument("problem", help="problem file (TOML)")
     solve_p.add_argument(
-        "--method", required=True, choices=available_methods(), help="planning method"
+        "--method", required=True, choices=available_methods("all"), help="planning method"
     )
     solve_p.add_argument("--seed", type=int, default=None, help="random seed")
     solve_p.add_argument("--json", metavar="FILE", help="write the JSON result here")

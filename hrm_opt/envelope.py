@@ -1831,7 +1831,7 @@ def clearance_function(
     options : SmoothOptions, optional
     jit : bool
         Compile the single-point function with CasADi's JIT (needs a C compiler;
-        about 9x faster than the virtual machine, see ``scripts/bench_envelope.py``).
+        about 9x faster than the virtual machine, see ``hrm-opt bench``).
     """
     import casadi as ca
 

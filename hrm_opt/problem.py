@@ -255,6 +255,59 @@ class TraverseTask:
 
 
 @dataclass(frozen=True)
+class ScanTask:
+    """Scan a blade with a fixed base: the tip follows a scan path, camera on the surface.
+
+    Attributes
+    ----------
+    target : str
+        Name of the mesh obstacle that is scanned.
+    spec : dict
+        The ``[task.scan]`` table (mode and spacing parameters, see
+        :func:`hrm_opt.scanpath.scan_from_spec`).
+    path : ScanPath
+        Camera positions [m] and unit axes along the scan.
+    initial : (nq,) array
+        Configuration before the first scan point [rad] (default: straight arm).
+    confined_joints : int
+        Number of proximal universal joints in the confined region (from the obstacle
+        layout unless given).
+    lambda_confined, lambda_work : float
+        Regional weights ``lambda`` of eq. (16): each joint's bend is limited to
+        ``lambda * theta_hat`` of its region. Defaults 0.5 and 1.0.
+    position_tolerance : float
+        Accepted tip position error at every scan point [m]. Default 1e-3.
+    axis_tolerance_deg : float
+        Accepted camera-axis error [deg]. Default 2.
+    orientation : bool
+        Hold the camera axis (the last link's direction) along the scan path's axis.
+        Default True.
+    on_failure : str
+        ``"continue"`` (default: report the failed point and go on) or ``"stop"``.
+    """
+
+    target: str
+    spec: dict
+    path: Any
+    initial: np.ndarray
+    confined_joints: int
+    lambda_confined: float = 0.5
+    lambda_work: float = 1.0
+    position_tolerance: float = 1e-3
+    axis_tolerance_deg: float = 2.0
+    orientation: bool = True
+    on_failure: str = "continue"
+    kind: str = "scan"
+
+    def bend_limits(self, robot) -> np.ndarray:
+        """Per-joint bend limits ``lambda theta_hat`` of eq. (16) [rad]."""
+        lam = np.where(
+            np.arange(robot.n_joints) < self.confined_joints, self.lambda_confined, self.lambda_work
+        )
+        return lam * np.asarray(robot.max_bend, dtype=float)
+
+
+@dataclass(frozen=True)
 class Limits:
     """Limits for time parametrisation (SI units; ``None`` means "from the model").
 
@@ -508,13 +561,16 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
 
     # task
     tf = top.table("task")
-    tf.string("kind", choices=("traverse",))
-    goal = tf.vector("goal")
-    tol = tf.number("goal_tolerance", 0.005, positive=True)
-    ref = _reference(tf.table("reference"))
-    tf.check_unknown()
-    task = TraverseTask(goal=goal, goal_tolerance=tol, reference=ref)
-    _check_goal(tf, task, robot, scene, base_position, base_yaw)
+    kind = tf.string("kind", choices=("traverse", "scan"))
+    if kind == "scan":
+        task = _scan_task(tf, robot, scene)
+    else:
+        goal = tf.vector("goal")
+        tol = tf.number("goal_tolerance", 0.005, positive=True)
+        ref = _reference(tf.table("reference"))
+        tf.check_unknown()
+        task = TraverseTask(goal=goal, goal_tolerance=tol, reference=ref)
+        _check_goal(tf, task, robot, scene, base_position, base_yaw)
 
     methods_f = top.table("methods", {})
     methods = {}
@@ -547,6 +603,73 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         base_yaw=base_yaw,
         description=description,
     )
+
+
+def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
+    """The ``kind = "scan"`` task: a scan path over a mesh obstacle (see :class:`ScanTask`)."""
+    from hrm_opt.scanpath import scan_from_spec
+
+    target = tf.string("target")
+    names = [o.name for o in scene.obstacles]
+    if target not in names:
+        raise tf.error("target", f"no obstacle named {target!r} (obstacles: {', '.join(names)})")
+    mesh = scene.obstacles[names.index(target)]
+    sf = tf.table("scan")
+    spec = dict(sf.data)
+    vertices, faces = mesh.triangles()
+    try:
+        path = scan_from_spec(spec, vertices, faces)
+        path.validate(sf.source)
+    except ValueError as exc:
+        key, _, why = str(exc).partition(":")
+        key = key.strip()
+        field = f"task.scan.{key}" if why and key.isidentifier() else "task.scan"
+        raise BadInputError(
+            why.strip() if field != "task.scan" else str(exc), source=sf.source, field=field
+        ) from None
+    if robot.has_platform:
+        raise tf.error("kind", "scan problems need a fixed-base model (e.g. hrm16.urdf)")
+    raw = tf.raw("initial", None)
+    if raw is None:
+        initial = np.zeros(robot.nq)
+    else:
+        initial = np.asarray(raw, dtype=float) if isinstance(raw, list) else np.array([])
+        if initial.shape != (robot.nq,) or not np.all(np.isfinite(initial)):
+            raise tf.error("initial", f"must be a list of {robot.nq} joint angles [rad]")
+    lam_c = tf.number("lambda_confined", 0.5, positive=True, hi=1.0)
+    lam_w = tf.number("lambda_work", 1.0, positive=True, hi=1.0)
+    n_conf = tf.integer("confined_joints", -1, lo=-1)
+    if n_conf > robot.n_joints:
+        raise tf.error("confined_joints", f"at most {robot.n_joints}, got {n_conf}")
+    if n_conf < 0:
+        n_conf = _confined_joints(robot, scene, initial, target)
+    task = ScanTask(
+        target=target,
+        spec=spec,
+        path=path,
+        initial=initial,
+        confined_joints=n_conf,
+        lambda_confined=lam_c,
+        lambda_work=lam_w,
+        position_tolerance=tf.number("position_tolerance", 1e-3, positive=True),
+        axis_tolerance_deg=tf.number("axis_tolerance_deg", 2.0, positive=True, hi=90.0),
+        orientation=tf.boolean("orientation", True),
+        on_failure=tf.string("on_failure", "continue", choices=("continue", "stop")),
+    )
+    tf.check_unknown()
+    return task
+
+
+def _confined_joints(robot: HRM, scene: Scene, q, target: str, reach: float = 0.1) -> int:
+    """Leading joints whose centres lie within ``reach`` [m] of a link-radius-grown obstacle
+    other than the scanned one (the confined region of eq. (16), from the obstacle layout)."""
+    others = [o for o in scene.obstacles if o.name != target]
+    if not others:
+        return 0
+    nodes = robot.nodes(q)[: robot.n_joints]  # joint j at node P_{j-1}
+    d = np.min([o.signed_distance(nodes) for o in others], axis=0) - robot.link_radius
+    confined = np.flatnonzero(d < reach)
+    return int(confined.max() + 1) if len(confined) else 0
 
 
 def _check_goal(tf: Fields, task, robot: HRM, scene: Scene, base_position, base_yaw) -> None:

@@ -61,7 +61,13 @@ TRAVERSE_METHODS = {
 
 
 def available_methods(kind: str = "traverse") -> list[str]:
-    """Names of the methods for a task kind."""
+    """Names of the methods for a task kind (``"traverse"``, ``"scan"`` or ``"all"``)."""
+    from hrm_opt.methods.scan import SCAN_METHODS
+
+    if kind == "scan":
+        return sorted(SCAN_METHODS)
+    if kind == "all":
+        return sorted(set(TRAVERSE_METHODS) | set(SCAN_METHODS))
     return sorted(TRAVERSE_METHODS)
 
 
@@ -88,17 +94,24 @@ def solve(problem, method: str, *, seed: int | None = None, options: dict | None
     BadInputError
         Unknown method name or invalid options (user mistakes).
     """
-    methods = TRAVERSE_METHODS
-    if method not in methods:
+    kind = problem.task.kind
+    valid = available_methods(kind)
+    if method not in valid:
         raise BadInputError(
-            f"unknown method {method!r}; valid: {', '.join(sorted(methods))}", field="method"
+            f"unknown method {method!r} for a {kind} problem; valid: {', '.join(valid)}",
+            field="method",
         )
     if seed is None:
-        seed = int(getattr(problem.task.reference, "seed", 0) or 0)
+        ref = getattr(problem.task, "reference", None)
+        seed = int(getattr(ref, "seed", 0) or 0)
     opts = problem.method_options(method) if options is None else options
     t0 = time.perf_counter()
     try:
-        plan = methods[method](problem, opts, seed)
+        if kind == "scan":
+            from hrm_opt.methods.scan import solve_scan
+
+            return solve_scan(problem, method, opts, seed)
+        plan = TRAVERSE_METHODS[method](problem, opts, seed)
         return finish_traverse(problem, method, plan, seed)
     except BadInputError:
         raise
