@@ -28,12 +28,14 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import casadi as ca
 import coal
 import numpy as np
 
+from hrm_opt._qp import solver_settings
 from hrm_opt.scene import rotation_from_axis
 
 __all__ = ["IkOptions", "IkResult", "NlpIk", "QpIk", "link_points"]
@@ -53,7 +55,7 @@ class IkOptions:
         Link points farther than this from a mesh get no row for it [m]. Default 0.15.
     w_confined : float
         Weight of confined-region joints in ``||q - q_prev||_W^2`` (work region: 1).
-        Default 10.
+        Default 100.
     position_tolerance : float
         Tip position tolerance [m]. Default 1e-4.
     axis_tolerance : float
@@ -73,7 +75,7 @@ class IkOptions:
     margin: float = 0.003
     link_samples: int = 5
     mesh_reach: float = 0.15
-    w_confined: float = 10.0
+    w_confined: float = 100.0
     position_tolerance: float = 1e-4
     axis_tolerance: float = 0.01
     max_iterations: int = 200
@@ -338,9 +340,10 @@ class QpIk(_IkBase):
         n_nodes = self.robot.n_joints + 1
         node_jac = _node_jacobian(kin, nq)
         it, msg = 0, "iteration cap reached"
-        reg = 1e-4 * self.weights
+        settings = solver_settings(o.qp_solver)
         for it in range(1, o.max_iterations + 1):
             nodes = self.robot.nodes(q)
+            warnings.filterwarnings("ignore", module="qpsolvers")
             J = np.asarray(node_jac(q)).reshape(n_nodes, 3, nq)  # rows x0, y0, z0, x1, ...
             e_p = target - nodes[-1]
             rows_A = [J[-1]]
@@ -351,14 +354,16 @@ class QpIk(_IkBase):
                 rows_b.append(0.5 * (axis - d))
             A = np.vstack(rows_A)
             b = np.concatenate(rows_b)
-            P = A.T @ A + np.diag(reg + 1e-6)
+            # Levenberg-Marquardt damping weighted by W: small steps in the confined
+            # region, vanishing as the task error does (the minimal-change objective is
+            # carried by the warm start and this weighting)
+            mu = 1e-3 * float(b @ b) + 1e-8
+            P = A.T @ A + mu * np.diag(self.weights)
             c = -A.T @ b
-            # the objective of the scan: stay close to q_prev (weighted), lightly
-            P += 1e-3 * np.diag(self.weights)
-            c += 1e-3 * self.weights * (q - q_prev)
             G, h = [], []
             for j, (ia, ib) in enumerate(self.pairs):
-                val = math.cos(q[ia]) * math.cos(q[ib]) - math.cos(self.limits[j])
+                # 1e-4 rad inside the limit: the linearised cone overshoots by O(dq^2)
+                val = math.cos(q[ia]) * math.cos(q[ib]) - math.cos(self.limits[j] - 1e-4)
                 grad = np.zeros(nq)
                 grad[ia] = -math.sin(q[ia]) * math.cos(q[ib])
                 grad[ib] = -math.cos(q[ia]) * math.sin(q[ib])
@@ -370,10 +375,19 @@ class QpIk(_IkBase):
                 h.append(d - o.margin - (1 - o.damper_gain) * max(d - o.margin, 0.0))
             lb = np.maximum(self.lb - q, -o.step_limit)
             ub = np.minimum(self.ub - q, o.step_limit)
+            # minimal weighted step that does the (step-limited) task exactly, as equality
+            # rows; if the inequalities make that infeasible, the damped least squares
+            Gm = sp.csc_matrix(np.array(G)) if G else None
+            hv = np.array(h) if h else None
+            scale = min(1.0, 0.02 / max(float(np.linalg.norm(b[:3])), 1e-12))
             dq = qpsolvers.solve_qp(
-                sp.csc_matrix(P), c, sp.csc_matrix(np.array(G)) if G else None,
-                np.array(h) if h else None, lb=lb, ub=ub, solver=o.qp_solver,
+                sp.csc_matrix(np.diag(self.weights + 1e-6)), np.zeros(nq), Gm, hv,
+                sp.csc_matrix(A), scale * b, lb=lb, ub=ub, solver=o.qp_solver, **settings,
             )  # fmt: skip
+            if dq is None or not np.all(np.isfinite(dq)):
+                dq = qpsolvers.solve_qp(
+                    sp.csc_matrix(P), c, Gm, hv, lb=lb, ub=ub, solver=o.qp_solver, **settings
+                )
             if dq is None or not np.all(np.isfinite(dq)):
                 msg = f"QP failed at step {it}"
                 break

@@ -620,13 +620,12 @@ def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
     try:
         path = scan_from_spec(spec, vertices, faces)
         path.validate(sf.source)
+    except BadInputError as exc:
+        key = exc.field if exc.field and exc.field.isidentifier() else ""
+        field = f"task.scan.{key}" if key else "task.scan"
+        raise BadInputError(exc.reason, source=sf.source, field=field) from None
     except ValueError as exc:
-        key, _, why = str(exc).partition(":")
-        key = key.strip()
-        field = f"task.scan.{key}" if why and key.isidentifier() else "task.scan"
-        raise BadInputError(
-            why.strip() if field != "task.scan" else str(exc), source=sf.source, field=field
-        ) from None
+        raise BadInputError(str(exc), source=sf.source, field="task.scan") from None
     if robot.has_platform:
         raise tf.error("kind", "scan problems need a fixed-base model (e.g. hrm16.urdf)")
     raw = tf.raw("initial", None)

@@ -53,7 +53,7 @@ class ScanOptions:
     margin: float = 0.003
     link_samples: int = 5
     mesh_reach: float = 0.15
-    w_confined: float = 10.0
+    w_confined: float = 100.0
     position_tolerance: float = 1e-4
     axis_tolerance: float = 0.01
     max_iterations: int = 200

@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from hrm_opt._qp import solver_settings
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.base import PathPlan, parse_options
 from hrm_opt.pathopt import PathOptOptions, PathOptProblem
@@ -234,7 +235,7 @@ class SqpSolver:
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore")  # statuses are checked below
                         sol = qpsolvers.solve_problem(
-                            problem, solver=options.qp_solver, **_solver_settings(options.qp_solver)
+                            problem, solver=options.qp_solver, **solver_settings(options.qp_solver)
                         )
                 except Exception as exc:  # backend failure: a result, not a crash
                     qp_time += time.perf_counter() - t_qp
@@ -366,18 +367,6 @@ def _l1(f: float, ge: np.ndarray, gi: np.ndarray, mu: float) -> tuple[float, flo
     viol = np.concatenate([np.abs(ge), np.maximum(-gi, 0.0)])
     vmax = float(viol.max()) if len(viol) else 0.0
     return f + mu * float(viol.sum()), vmax
-
-
-def _solver_settings(name: str) -> dict:
-    if name == "osqp":
-        return {
-            "eps_abs": 1e-7,
-            "eps_rel": 1e-7,
-            "max_iter": 20000,
-            "polishing": True,
-            "verbose": False,
-        }
-    return {}
 
 
 _CACHE: dict = {}

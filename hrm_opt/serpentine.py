@@ -1,0 +1,1109 @@
+r"""Heuristic serpentine inverse kinematics (paper eq. (15)-(16)), FABRIK style.
+
+The arm is a chain of ``N`` rigid links of length ``L`` between the nodes
+``P_0 .. P_N`` (``|P_i - P_{i-1}| = L``); ``P_0`` is the fixed base node. One iteration
+moves the tip onto the target ``P_T`` and drags the chain after it (forward pass), then
+re-attaches the chain to the base (backward pass):
+
+* forward pass: ``P'_N = P_T``; for ``i = N-1 .. 0``:
+  ``P'_i = P'_{i+1} + L (P_i - P'_{i+1}) / |P_i - P'_{i+1}|``;
+* backward pass: ``P''_0 = P_0``; for ``i = 1 .. N``:
+  ``P''_i = P''_{i-1} + L (P'_i - P''_{i-1}) / |P'_i - P''_{i-1}|``;
+
+repeated until ``|P_N - P_T| <= D`` (``SerpentineOptions.tolerance``) or the iteration
+cap. If a point of a pass coincides with the node it is pulled toward, the old link
+direction (forward pass) or the straight continuation (backward pass) is used.
+
+Regional joint constraints (eq. (16))
+-------------------------------------
+Joint ``j`` (``j = 1 .. N``) sits at node ``P_{j-1}``. Its bend ``theta_j`` is the angle
+between the incoming direction (the fixed base heading ``h`` for ``j = 1``, else
+``P_{j-1} - P_{j-2}``) and the outgoing direction ``P_j - P_{j-1}``, and must stay in
+``[0, lambda_j theta_hat_j]``; :func:`bend_limits` builds the per-joint limits of a
+"confined region" (the first joints, weight ``lambda_confined``) and a "work region"
+(the distal joints, weight ``lambda_work``). Twist about the link axis is free (a chain
+of points does not see it), so each constraint is a circular cone.
+
+The backward pass enforces them exactly: each new direction ``u`` is projected onto
+the cone of half-angle ``limit_j`` about the incoming direction ``a`` - if
+``angle(u, a) > limit_j`` it is replaced by ``cos(limit_j) a + sin(limit_j) p`` with
+``p = unit(u - (u.a) a)`` the direction of ``u`` perpendicular to ``a``. If ``u`` is
+(within ~1e-5 rad of) antiparallel to ``a`` (``|u - (u.a) a| <= 1e-5``), the plane is
+undefined and ``p = unit(a x e_k)`` is used, with ``e_k`` the coordinate axis of the
+smallest ``|a_k|`` (lowest index on ties) - deterministic, and the 1e-5 threshold
+keeps the rounding of ``p`` below ~1e-11. The output of every solve is therefore a
+valid configuration: link lengths ``L`` (to rounding), base node untouched, every bend
+within its limit (measured excess <= 2e-15 rad).
+
+Cone convention of the forward pass (the finding behind the default)
+--------------------------------------------------------------------
+With ``SerpentineOptions.forward_cones`` the forward pass also projects the direction
+``P'_{i+1} -> P'_i`` onto the cone of the joint at ``P'_{i+1}`` about the reversed
+next link ``P'_{i+2} -> P'_{i+1}`` (the usual FABRIK convention; the first forward step
+has no next link and is free - or, with a tip direction, is constrained about ``-d`` -
+and joint 1, whose axis is the base heading, is only seen by the backward pass).
+Measured on the Table III protocol (straight start along ``+x``, 2000 reachable targets
+per limit from random configurations with every bend uniform in its cone, 8 links,
+``D = 1e-6 m``, defaults otherwise; success rate, median iterations of the successes)::
+
+    limit    backward cones only            forward + backward cones
+             position      + tip direction  position       + tip direction
+    60 deg   94.8 %, 14    47.1 %, 15       99.6 %, 13     99.5 %, 13
+    40 deg   89.8 %, 29    43.0 %, 31       100 %, 27      100 %, 25
+    20 deg   87.0 %, 102   39.6 %, 112      99.95 %, 107   99.2 %, 94
+
+Constraining both passes is about as fast and far more reliable (backward-only cones
+let the forward pass drag the chain into shapes the backward pass cannot straighten
+out; with a tip direction they never pre-shape the wrist, which then usually misses
+the last joint's cone), so ``forward_cones=True`` is the default. The remaining
+failures (~0.5 % at 60 deg) are FABRIK jams: a few proximal joints pinned at their
+limit while the tip creeps sublinearly; they are reported as not converged.
+
+Tip direction (orientation variant)
+-----------------------------------
+With ``tip_direction = d`` (a unit vector; normalised on input) the last link must
+point along ``d``. The wrist is fixed: the first ``N-1`` links are solved for
+``P_{N-1} = P_T - L d`` and then ``P_N = P_{N-1} + L d``. The bend of the last joint
+(between ``P_{N-1} - P_{N-2}`` and ``d``) is a cone constraint of both passes: the
+forward pass starts from ``P'_N = P_T``, ``P'_{N-1} = P_T - L d`` and (with
+``forward_cones``) constrains ``P'_{N-2}`` by the cone of joint ``N`` about ``-d``; the
+backward pass projects the direction of link ``N-1`` onto the intersection of the cone
+of joint ``N-1`` (about the incoming direction) and the cone of joint ``N`` (about
+``d``) - the nearer projection if it lies in the other cone, else the nearer of the
+two points where the cone boundaries meet. If the two cones do not intersect in some
+iteration, the link keeps the joint ``N-1`` projection and the last link is set to the
+projection of ``d`` onto the cone of joint ``N``: the configuration stays valid but
+misses the orientation, and that iteration does not count as converged. Converged
+therefore means ``|P_N - P_T| <= D`` *and* the last link exactly along ``d``.
+
+Collision check (``collides``)
+------------------------------
+The paper assesses each update with the arm's safety envelope; here the caller passes a
+predicate ``collides(nodes) -> bool``. After each full iteration the new nodes are
+checked; if they collide the step is damped: the iteration is redone from the previous
+nodes with the target moved only halfway from the current tip toward the real target
+(then a quarter, ... up to 5 halvings). The first collision-free damped step is
+accepted (its error is still measured to the real target, and the next iteration
+aims at the real target again). If all 5 damped steps collide, the solve stops with
+``converged=False`` and the message names the iteration; the returned nodes are the
+last collision-free ones. If ``nodes0`` itself collides, nothing is done
+(``iterations=0``, ``converged=False``). Damped retries are not counted in
+``iterations``.
+
+Termination
+-----------
+Besides convergence and the iteration cap, a solve stops as *stalled* (not converged)
+when the tip error is above ``stall_ratio`` (0.9) times the error ``stall_window`` (20)
+iterations earlier - less than 10 % progress in 20 iterations. On the Table III
+protocol no solve that converges within the cap ever progresses that slowly at 60 or
+40 deg (the slowest 20-iteration ratio seen is ~0.5; ~0.7 at 20 deg); the check
+catches unreachable targets (the arm ends stretched toward them, after ~20
+iterations) and the jams above early, which is what keeps the batch solver fast.
+Cost: at 20 deg with a tip direction ~0.6 % of the targets that would converge within
+500 iterations are given up (99.2 % instead of 99.8 %); ``stall_window=0`` restores
+the plain "until D or the cap" loop. Unreachable targets never raise and never
+produce NaN.
+
+:func:`serpentine_ik_batch` runs exactly the same arithmetic, vectorised over the
+batch, so it agrees with :func:`serpentine_ik` to rounding (bit for bit in practice,
+same iteration counts).
+
+Performance
+-----------
+Measured on the 2-core development VM (one core busy elsewhere), 8 links, 60 deg,
+``D = 1e-6 m``: a single :func:`serpentine_ik` call takes ~0.11 ms median (~0.24 ms
+p95) including input checks - the kernel works on plain Python floats, no per-node
+numpy calls; :func:`serpentine_ik_batch` does ~25,000-30,000 solves/s for
+``B = 2000`` (the tail of the few slow rows dominates: one iteration costs ~0.1 ms of
+numpy call overhead however few rows remain). :func:`table_iii` reproduces the
+paper's Table III: 3-14 median iterations at 60 deg for ``D`` = 10 mm .. 0.001 mm
+(paper: 2-20), but up to ~110 at 20 deg, where FABRIK converges linearly and slowly
+toward the nearly straight solutions.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "SerpentineOptions",
+    "SerpentineResult",
+    "bend_limits",
+    "bend_angles",
+    "sample_configurations",
+    "serpentine_ik",
+    "serpentine_ik_batch",
+    "table_iii",
+]
+
+#: slack added to every limit when *accepting* a direction as inside a cone [rad]
+_ANGLE_SLACK = 1e-12
+#: below this norm the perpendicular component counts as zero (antiparallel case); at
+#: 1e-5 the rounding of ``u - (u.a) a`` leaves the projected direction unit and on the
+#: cone to ~1e-11
+_PERP_EPS = 1e-5
+#: absolute tolerance of the link-length check of ``nodes0`` [m]
+_LENGTH_TOL = 1e-6
+#: number of target halvings tried when an update collides
+_MAX_HALVINGS = 5
+
+
+@dataclass(frozen=True)
+class SerpentineOptions:
+    """Options of :func:`serpentine_ik` and :func:`serpentine_ik_batch`.
+
+    Parameters
+    ----------
+    tolerance : float
+        Tip tolerance ``D`` [m]: converged when ``|P_N - P_T| <= D``.
+    max_iterations : int
+        Iteration cap (one iteration = forward + backward pass), ``>= 1``.
+    forward_cones : bool
+        Also apply the joint cones in the forward pass (FABRIK convention). ``True``
+        converges faster and more reliably (see the module docstring).
+    stall_window : int
+        Progress window ``W`` [iterations]: stop (not converged) when the tip error is
+        above ``stall_ratio`` times the error ``W`` iterations earlier; ``0`` disables.
+    stall_ratio : float
+        Required error reduction factor per window, in ``(0, 1]``.
+    """
+
+    tolerance: float = 1e-6
+    max_iterations: int = 500
+    forward_cones: bool = True
+    stall_window: int = 20
+    stall_ratio: float = 0.9
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.tolerance) and self.tolerance > 0.0):
+            raise ValueError(f"tolerance must be a positive finite float, got {self.tolerance}")
+        if isinstance(self.max_iterations, bool) or int(self.max_iterations) != self.max_iterations:
+            raise ValueError(f"max_iterations must be an integer, got {self.max_iterations!r}")
+        if self.max_iterations < 1:
+            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+        if isinstance(self.stall_window, bool) or int(self.stall_window) != self.stall_window:
+            raise ValueError(f"stall_window must be an integer, got {self.stall_window!r}")
+        if self.stall_window < 0:
+            raise ValueError(f"stall_window must be >= 0, got {self.stall_window}")
+        if not (math.isfinite(self.stall_ratio) and 0.0 < self.stall_ratio <= 1.0):
+            raise ValueError(f"stall_ratio must be in (0, 1], got {self.stall_ratio!r}")
+
+
+@dataclass
+class SerpentineResult:
+    """Outcome of :func:`serpentine_ik`.
+
+    Attributes
+    ----------
+    nodes : (N+1, 3) ndarray
+        Node positions ``P_0 .. P_N`` [m].
+    iterations : int
+        Accepted iterations (damped retries of a colliding step not counted).
+    error : float
+        Tip error ``|P_N - P_T|`` [m].
+    converged : bool
+        ``error <= tolerance`` (and, with a tip direction, the last link along it).
+    message : str
+        Human-readable reason for stopping.
+    """
+
+    nodes: np.ndarray
+    iterations: int
+    error: float
+    converged: bool
+    message: str = field(default="")
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def bend_limits(
+    n_joints: int,
+    limit: float,
+    confined_joints: int,
+    lambda_confined: float,
+    lambda_work: float,
+) -> np.ndarray:
+    """Regional bend limits ``lambda_j theta_hat`` (paper eq. (16)).
+
+    Parameters
+    ----------
+    n_joints : int
+        Number of joints ``N`` (one per link).
+    limit : float
+        Physical bend limit ``theta_hat`` [rad], the same for every joint.
+    confined_joints : int
+        Number of proximal joints in the confined region (``0 .. n_joints``).
+    lambda_confined, lambda_work : float
+        Non-negative weights of the confined and work regions.
+
+    Returns
+    -------
+    (n_joints,) ndarray
+        Per-joint limits [rad]: ``limit * lambda_confined`` for the first
+        ``confined_joints`` joints, ``limit * lambda_work`` after.
+    """
+    if int(n_joints) != n_joints or n_joints < 1:
+        raise ValueError(f"n_joints must be a positive integer, got {n_joints!r}")
+    if int(confined_joints) != confined_joints or not 0 <= confined_joints <= n_joints:
+        raise ValueError(f"confined_joints must be an integer in [0, {n_joints}]")
+    for name, val in (
+        ("limit", limit),
+        ("lambda_confined", lambda_confined),
+        ("lambda_work", lambda_work),
+    ):
+        if not (math.isfinite(val) and val >= 0.0):
+            raise ValueError(f"{name} must be a non-negative finite float, got {val!r}")
+    out = np.full(int(n_joints), float(limit) * float(lambda_work))
+    out[: int(confined_joints)] = float(limit) * float(lambda_confined)
+    return out
+
+
+def bend_angles(nodes: np.ndarray, heading: Sequence[float] = (1.0, 0.0, 0.0)) -> np.ndarray:
+    """Bend angles ``theta_1 .. theta_N`` of one or many configurations.
+
+    Parameters
+    ----------
+    nodes : (..., N+1, 3) array_like
+        Node positions [m].
+    heading : (3,) array_like
+        Base heading (incoming direction of joint 1); normalised.
+
+    Returns
+    -------
+    (..., N) ndarray
+        Bend angles [rad].
+    """
+    P = np.asarray(nodes, dtype=float)
+    h = _unit3(heading, "heading")
+    seg = np.diff(P, axis=-2)
+    u = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
+    prev = np.concatenate([np.broadcast_to(h, u[..., :1, :].shape), u[..., :-1, :]], axis=-2)
+    cos = np.clip(np.sum(prev * u, axis=-1), -1.0, 1.0)
+    return np.arccos(cos)
+
+
+def _perp_basis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing unit ``a`` (..., 3) to an orthonormal frame."""
+    k = np.argmin(np.abs(a), axis=-1)
+    e = np.zeros_like(a)
+    np.put_along_axis(e, k[..., None], 1.0, axis=-1)
+    p = np.cross(a, e)
+    p /= np.linalg.norm(p, axis=-1, keepdims=True)
+    return p, np.cross(a, p)
+
+
+def sample_configurations(
+    n: int,
+    limits: np.ndarray | float,
+    link_length: float,
+    *,
+    n_links: int | None = None,
+    heading: Sequence[float] = (1.0, 0.0, 0.0),
+    base: Sequence[float] = (0.0, 0.0, 0.0),
+    rng: np.random.Generator | int | None = None,
+) -> np.ndarray:
+    """Random valid configurations: every bend uniform on its cone (reachable targets).
+
+    Each link direction is drawn uniformly (by area) from the spherical cap of half-angle
+    ``limit_j`` about the previous link direction (the heading for joint 1).
+
+    Parameters
+    ----------
+    n : int
+        Number of configurations.
+    limits : (N,) array_like or float
+        Per-joint bend limits [rad] (a float needs ``n_links``).
+    link_length : float
+        Link length ``L`` [m].
+    n_links : int, optional
+        ``N`` when ``limits`` is a scalar.
+    heading, base : (3,) array_like
+        Base heading (unit after normalisation) and base node ``P_0`` [m].
+    rng : numpy Generator or seed, optional
+
+    Returns
+    -------
+    (n, N+1, 3) ndarray
+        Node positions [m].
+    """
+    rng = np.random.default_rng(rng)
+    lim = np.asarray(limits, dtype=float)
+    if lim.ndim == 0:
+        if n_links is None:
+            raise ValueError("limits is a scalar: n_links is required")
+        lim = np.full(int(n_links), float(lim))
+    h = _unit3(heading, "heading")
+    nodes = np.empty((int(n), lim.size + 1, 3))
+    nodes[:, 0] = np.asarray(base, dtype=float)
+    a = np.broadcast_to(h, (int(n), 3)).copy()
+    for j, lj in enumerate(lim):
+        c = rng.uniform(math.cos(min(lj, math.pi)), 1.0, size=int(n))
+        phi = rng.uniform(0.0, 2.0 * math.pi, size=int(n))
+        s = np.sqrt(np.maximum(0.0, 1.0 - c * c))
+        e1, e2 = _perp_basis(a)
+        u = c[:, None] * a + (s * np.cos(phi))[:, None] * e1 + (s * np.sin(phi))[:, None] * e2
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        nodes[:, j + 1] = nodes[:, j] + link_length * u
+        a = u
+    return nodes
+
+
+# ------------------------------------------------------------ input checking
+
+
+def _unit3(v, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise ValueError(f"{name} must be a finite 3-vector, got shape {a.shape}")
+    n = float(np.linalg.norm(a))
+    if n < 1e-12:
+        raise ValueError(f"{name} must be non-zero")
+    return a / n
+
+
+def _check_link_length(link_length) -> float:
+    try:
+        L = float(link_length)
+    except (TypeError, ValueError):
+        raise ValueError(f"link_length must be a float, got {link_length!r}") from None
+    if not (math.isfinite(L) and L > 0.0):
+        raise ValueError(f"link_length must be positive and finite, got {link_length!r}")
+    return L
+
+
+def _check_limits(limits, n: int) -> np.ndarray:
+    lim = np.asarray(limits, dtype=float)
+    if lim.ndim == 0:
+        lim = np.full(n, float(lim))
+    if lim.shape != (n,):
+        raise ValueError(f"limits must be a float or have shape ({n},), got shape {lim.shape}")
+    if not np.isfinite(lim).all() or (lim < 0.0).any():
+        raise ValueError("limits must be finite and non-negative [rad]")
+    return np.minimum(lim, math.pi)
+
+
+def _check_chain(P: np.ndarray, L: float, name: str = "nodes0") -> None:
+    if not np.isfinite(P).all():
+        raise ValueError(f"{name} must be finite")
+    seg = P[..., 1:, :] - P[..., :-1, :]
+    lens = np.sqrt(np.einsum("...i,...i->...", seg, seg))
+    bad = float(np.abs(lens - L).max())
+    if bad > _LENGTH_TOL:
+        raise ValueError(
+            f"{name}: link lengths differ from link_length={L} by up to {bad:.3g} m (> 1e-6 m)"
+        )
+
+
+def _cone_tables(lim: np.ndarray) -> tuple[list[float], list[float], list[float]]:
+    """cos, sin and loose cos (``cos(limit + slack)``) of the limits, as Python lists."""
+    C = np.cos(lim)
+    S = np.sin(lim)
+    CL = np.cos(np.minimum(lim + _ANGLE_SLACK, math.pi))
+    return C.tolist(), S.tolist(), CL.tolist()
+
+
+# ------------------------------------------------------ scalar (single) kernel
+# Plain Python floats: for a 9-node chain this is several times faster than numpy.
+
+
+def _perp(ax: float, ay: float, az: float) -> tuple[float, float, float]:
+    """Deterministic unit vector perpendicular to unit ``a``: ``unit(a x e_k)``."""
+    bx, by, bz = abs(ax), abs(ay), abs(az)
+    if bx <= by and bx <= bz:  # e_x
+        px, py, pz = 0.0, az, -ay
+    elif by <= bz:  # e_y
+        px, py, pz = -az, 0.0, ax
+    else:  # e_z
+        px, py, pz = ay, -ax, 0.0
+    n = math.sqrt(px * px + py * py + pz * pz)
+    return px / n, py / n, pz / n
+
+
+def _cone(ux, uy, uz, ax, ay, az, c, s):
+    """Project unit ``u`` (known to be outside) onto the boundary of cone ``(a, acos c)``."""
+    k = ux * ax + uy * ay + uz * az
+    px = ux - k * ax
+    py = uy - k * ay
+    pz = uz - k * az
+    pn = math.sqrt(px * px + py * py + pz * pz)
+    if pn > _PERP_EPS:
+        px = px / pn
+        py = py / pn
+        pz = pz / pn
+    else:
+        px, py, pz = _perp(ax, ay, az)
+    return c * ax + s * px, c * ay + s * py, c * az + s * pz
+
+
+def _caps_meet(ux, uy, uz, ax, ay, az, ca, dx, dy, dz, cb):
+    """Nearer-to-``u`` point where the boundaries of cones ``(a, ca)``, ``(d, cb)`` meet."""
+    g = ax * dx + ay * dy + az * dz
+    den = 1.0 - g * g
+    if not den > 1e-12:
+        return None
+    c1 = (ca - g * cb) / den
+    c2 = (cb - g * ca) / den
+    rad = (1.0 - (c1 * ca + c2 * cb)) / den
+    if not rad >= 0.0:
+        return None
+    c3 = math.sqrt(rad)
+    nx = ay * dz - az * dy
+    ny = az * dx - ax * dz
+    nz = ax * dy - ay * dx
+    bx = c1 * ax + c2 * dx
+    by = c1 * ay + c2 * dy
+    bz = c1 * az + c2 * dz
+    plus = (bx + c3 * nx) * ux + (by + c3 * ny) * uy + (bz + c3 * nz) * uz
+    minus = (bx - c3 * nx) * ux + (by - c3 * ny) * uy + (bz - c3 * nz) * uz
+    if plus >= minus:
+        xx, xy, xz = bx + c3 * nx, by + c3 * ny, bz + c3 * nz
+    else:
+        xx, xy, xz = bx - c3 * nx, by - c3 * ny, bz - c3 * nz
+    n = math.sqrt(xx * xx + xy * xy + xz * xz)
+    return xx / n, xy / n, xz / n
+
+
+def _cap2(ux, uy, uz, ax, ay, az, ca, sa, cla, dx, dy, dz, cb, sb, clb):
+    """Project ``u`` onto cone ``(a, ca)`` intersected with cone ``(d, cb)`` (see module doc)."""
+    if ux * ax + uy * ay + uz * az < ca:
+        pax, pay, paz = _cone(ux, uy, uz, ax, ay, az, ca, sa)
+    else:
+        pax, pay, paz = ux, uy, uz
+    if pax * dx + pay * dy + paz * dz >= clb:
+        return pax, pay, paz
+    if ux * dx + uy * dy + uz * dz < cb:
+        pbx, pby, pbz = _cone(ux, uy, uz, dx, dy, dz, cb, sb)
+    else:
+        pbx, pby, pbz = ux, uy, uz
+    if pbx * ax + pby * ay + pbz * az >= cla:
+        return pbx, pby, pbz
+    x = _caps_meet(ux, uy, uz, ax, ay, az, ca, dx, dy, dz, cb)
+    if x is not None:
+        xx, xy, xz = x
+        if xx * ax + xy * ay + xz * az >= cla and xx * dx + xy * dy + xz * dz >= clb:
+            return xx, xy, xz
+    return pax, pay, paz
+
+
+def _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd):
+    """One forward + backward pass on node lists; returns new lists, tip error, dir ok."""
+    N = len(X) - 1
+    tiny = 1e-12 * L
+    QX = [0.0] * (N + 1)
+    QY = [0.0] * (N + 1)
+    QZ = [0.0] * (N + 1)
+    QX[N] = tx
+    QY[N] = ty
+    QZ[N] = tz
+    if d is None:
+        qx, qy, qz = tx, ty, tz
+        start = N - 1
+        has_w = False
+        wx = wy = wz = 0.0
+    else:
+        dx, dy, dz = d
+        qx = tx - L * dx
+        qy = ty - L * dy
+        qz = tz - L * dz
+        QX[N - 1] = qx
+        QY[N - 1] = qy
+        QZ[N - 1] = qz
+        start = N - 2
+        has_w = fwd
+        wx, wy, wz = -dx, -dy, -dz
+    # forward pass (tip -> base)
+    for i in range(start, -1, -1):
+        vx = X[i] - qx
+        vy = Y[i] - qy
+        vz = Z[i] - qz
+        n = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if n > tiny:
+            ux = vx / n
+            uy = vy / n
+            uz = vz / n
+        else:
+            ux = (X[i] - X[i + 1]) / L
+            uy = (Y[i] - Y[i + 1]) / L
+            uz = (Z[i] - Z[i + 1]) / L
+        if has_w:
+            c = C[i + 1]
+            if ux * wx + uy * wy + uz * wz < c:
+                ux, uy, uz = _cone(ux, uy, uz, wx, wy, wz, c, S[i + 1])
+        qx = qx + L * ux
+        qy = qy + L * uy
+        qz = qz + L * uz
+        QX[i] = qx
+        QY[i] = qy
+        QZ[i] = qz
+        wx, wy, wz = ux, uy, uz
+        has_w = fwd
+    # backward pass (base -> tip)
+    rx, ry, rz = X[0], Y[0], Z[0]
+    NX = [rx] + [0.0] * N
+    NY = [ry] + [0.0] * N
+    NZ = [rz] + [0.0] * N
+    ax, ay, az = h
+    M = N if d is None else N - 1
+    for i in range(1, M + 1):
+        vx = QX[i] - rx
+        vy = QY[i] - ry
+        vz = QZ[i] - rz
+        n = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if n > tiny:
+            ux = vx / n
+            uy = vy / n
+            uz = vz / n
+        else:
+            ux, uy, uz = ax, ay, az
+        if d is not None and i == M:
+            ux, uy, uz = _cap2(
+                ux, uy, uz, ax, ay, az, C[i - 1], S[i - 1], CL[i - 1],
+                dx, dy, dz, C[N - 1], S[N - 1], CL[N - 1],
+            )  # fmt: skip
+        else:
+            c = C[i - 1]
+            if ux * ax + uy * ay + uz * az < c:
+                ux, uy, uz = _cone(ux, uy, uz, ax, ay, az, c, S[i - 1])
+        rx = rx + L * ux
+        ry = ry + L * uy
+        rz = rz + L * uz
+        NX[i] = rx
+        NY[i] = ry
+        NZ[i] = rz
+        ax, ay, az = ux, uy, uz
+    ok = True
+    if d is not None:
+        if dx * ax + dy * ay + dz * az >= CL[N - 1]:
+            ex, ey, ez = dx, dy, dz
+        else:
+            ok = False
+            ex, ey, ez = _cone(dx, dy, dz, ax, ay, az, C[N - 1], S[N - 1])
+        rx = rx + L * ex
+        ry = ry + L * ey
+        rz = rz + L * ez
+        NX[N] = rx
+        NY[N] = ry
+        NZ[N] = rz
+    ex = rx - tx
+    ey = ry - ty
+    ez = rz - tz
+    return NX, NY, NZ, math.sqrt(ex * ex + ey * ey + ez * ez), ok
+
+
+def _state_ok(X, Y, Z, L, CL, h, d) -> bool:
+    """Whether a node list already satisfies every cone (and the tip direction)."""
+    ax, ay, az = h
+    for i in range(1, len(X)):
+        ux = (X[i] - X[i - 1]) / L
+        uy = (Y[i] - Y[i - 1]) / L
+        uz = (Z[i] - Z[i - 1]) / L
+        n = math.sqrt(ux * ux + uy * uy + uz * uz)
+        if ux * ax + uy * ay + uz * az < CL[i - 1] * n:
+            return False
+        ax, ay, az = ux / n, uy / n, uz / n
+    if d is not None:
+        dx, dy, dz = d
+        if abs(ax - dx) > 1e-12 or abs(ay - dy) > 1e-12 or abs(az - dz) > 1e-12:
+            return False
+    return True
+
+
+def _reach_note(X, Y, Z, tx, ty, tz, L) -> str:
+    N = len(X) - 1
+    dist = math.sqrt((tx - X[0]) ** 2 + (ty - Y[0]) ** 2 + (tz - Z[0]) ** 2)
+    if dist > N * L:
+        return f"; target is {dist:.6g} m from the base, beyond the reach N*L = {N * L:.6g} m"
+    return "; target may be unreachable under the bend limits"
+
+
+def serpentine_ik(
+    nodes0: np.ndarray,
+    target: Sequence[float],
+    link_length: float,
+    limits: np.ndarray | float,
+    *,
+    heading: Sequence[float] = (1.0, 0.0, 0.0),
+    tip_direction: Sequence[float] | None = None,
+    options: SerpentineOptions = SerpentineOptions(),  # noqa: B008 (frozen, immutable)
+    collides: Callable[[np.ndarray], bool] | None = None,
+) -> SerpentineResult:
+    """Heuristic serpentine IK with regional bend limits (paper eq. (15)-(16)).
+
+    Parameters
+    ----------
+    nodes0 : (N+1, 3) array_like
+        Initial nodes ``P_0 .. P_N`` [m]; consecutive nodes ``link_length`` apart (to
+        1e-6 m). ``P_0`` is the fixed base node.
+    target : (3,) array_like
+        Tip target ``P_T`` [m].
+    link_length : float
+        Link length ``L`` [m], positive.
+    limits : (N,) array_like or float
+        Bend limit of each joint ``lambda_j theta_hat_j`` [rad], non-negative (values
+        above pi are clipped); see :func:`bend_limits`.
+    heading : (3,) array_like, optional
+        Base heading ``h``: incoming direction of joint 1 (normalised).
+    tip_direction : (3,) array_like, optional
+        Required direction of the last link (normalised); see the module docstring.
+    options : SerpentineOptions, optional
+        Tolerance ``D`` [m], iteration cap, cone convention, stall check.
+    collides : callable, optional
+        ``collides(nodes (N+1, 3)) -> bool``; colliding updates are damped (module
+        docstring).
+
+    Returns
+    -------
+    SerpentineResult
+        Nodes [m], iterations, tip error [m], convergence flag and message. Never raises
+        for unreachable targets.
+
+    Raises
+    ------
+    ValueError
+        On malformed input (shapes, NaN/inf, non-positive ``link_length``, link lengths
+        of ``nodes0`` not equal to ``link_length``, negative limits, zero vectors).
+    """
+    L = _check_link_length(link_length)
+    P = np.asarray(nodes0, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 2:
+        raise ValueError(f"nodes0 must have shape (N+1, 3) with N >= 1, got {P.shape}")
+    _check_chain(P, L)
+    N = P.shape[0] - 1
+    T = np.asarray(target, dtype=float)
+    if T.shape != (3,) or not np.isfinite(T).all():
+        raise ValueError(f"target must be a finite 3-vector, got {target!r}")
+    lim = _check_limits(limits, N)
+    h = tuple(_unit3(heading, "heading").tolist())
+    d = None if tip_direction is None else tuple(_unit3(tip_direction, "tip_direction").tolist())
+    if not isinstance(options, SerpentineOptions):
+        raise ValueError("options must be a SerpentineOptions")
+    if collides is not None and not callable(collides):
+        raise ValueError("collides must be callable or None")
+    C, S, CL = _cone_tables(lim)
+    tol = options.tolerance
+    fwd = bool(options.forward_cones)
+    W = int(options.stall_window)
+    ratio = options.stall_ratio
+    tx, ty, tz = T.tolist()
+    X, Y, Z = P.T.tolist()
+
+    def result(X, Y, Z, it, err, conv, msg):
+        return SerpentineResult(np.array([X, Y, Z]).T.copy(), it, float(err), conv, msg)
+
+    def tip_err(X, Y, Z):
+        return math.sqrt((X[N] - tx) ** 2 + (Y[N] - ty) ** 2 + (Z[N] - tz) ** 2)
+
+    err = tip_err(X, Y, Z)
+    if collides is not None and collides(P.copy()):
+        return result(X, Y, Z, 0, err, False, "initial configuration nodes0 collides")
+    if err <= tol and _state_ok(X, Y, Z, L, CL, h, d):
+        return result(X, Y, Z, 0, err, True, "nodes0 already at the target")
+    history = [err]
+    for it in range(1, options.max_iterations + 1):
+        NX, NY, NZ, new_err, ok = _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd)
+        if collides is not None and collides(np.array([NX, NY, NZ]).T):
+            cx, cy, cz = X[N], Y[N], Z[N]
+            f = 1.0
+            for _ in range(_MAX_HALVINGS):
+                f *= 0.5
+                NX, NY, NZ, _e, ok = _iterate(
+                    X, Y, Z, cx + f * (tx - cx), cy + f * (ty - cy), cz + f * (tz - cz),
+                    L, C, S, CL, h, d, fwd,
+                )  # fmt: skip
+                if not collides(np.array([NX, NY, NZ]).T):
+                    break
+            else:
+                return result(
+                    X, Y, Z, it - 1, err, False,
+                    f"iteration {it}: the update and all {_MAX_HALVINGS} damped updates collide;"
+                    f" stopped at error {err:.3g} m",
+                )  # fmt: skip
+            new_err = tip_err(NX, NY, NZ)
+        X, Y, Z = NX, NY, NZ
+        if new_err <= tol and ok:
+            msg = f"converged in {it} iteration{'s' * (it != 1)}"
+            return result(X, Y, Z, it, new_err, True, msg)
+        err = new_err
+        history.append(err)
+        if W and it >= W and err > ratio * history[it - W]:
+            msg = f"stalled after {it} iterations at error {err:.6g} m (> tolerance {tol:g} m)"
+            if not ok:
+                msg += "; tip direction not reachable under the last joint limit"
+            return result(X, Y, Z, it, err, False, msg + _reach_note(X, Y, Z, tx, ty, tz, L))
+    msg = f"iteration cap {options.max_iterations} reached at error {err:.6g} m"
+    if not ok:
+        msg += "; tip direction not reached"
+    msg += _reach_note(X, Y, Z, tx, ty, tz, L)
+    return result(X, Y, Z, options.max_iterations, err, False, msg)
+
+
+# ------------------------------------------------------- vectorised kernel
+# Vectors are (3, b) arrays (one column per batch row); every formula is the one of the
+# scalar kernel in the same order (a dot product is ``np.add.reduce(u * a, 0)``, which
+# sums the three products left to right), so both kernels agree to the last bit.
+
+_dot = np.add.reduce
+_min = np.minimum.reduce  # ufunc reductions: less call overhead than ndarray.all/any
+_all = np.logical_and.reduce
+
+
+def _vcross(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    out = np.empty_like(p)
+    out[0] = p[1] * q[2] - p[2] * q[1]
+    out[1] = p[2] * q[0] - p[0] * q[2]
+    out[2] = p[0] * q[1] - p[1] * q[0]
+    return out
+
+
+def _vperp(a: np.ndarray) -> np.ndarray:
+    ax, ay, az = a
+    bx, by, bz = np.abs(ax), np.abs(ay), np.abs(az)
+    kx = (bx <= by) & (bx <= bz)
+    ky = ~kx & (by <= bz)
+    zero = np.zeros_like(ax)
+    p = np.empty_like(a)
+    p[0] = np.where(kx, zero, np.where(ky, -az, ay))
+    p[1] = np.where(kx, az, np.where(ky, zero, -ax))
+    p[2] = np.where(kx, -ay, np.where(ky, ax, zero))
+    return p / np.sqrt(_dot(p * p, 0))
+
+
+def _vcone_all(u: np.ndarray, a: np.ndarray, c: float, s: float, k=None) -> np.ndarray:
+    """Vectorised :func:`_cone` (every column projected); ``k`` = ``u . a`` if known."""
+    if k is None:
+        k = _dot(u * a, 0)
+    p = u - k * a
+    pn = np.sqrt(_dot(p * p, 0))
+    good = pn > _PERP_EPS
+    if _all(good):
+        p = p / pn
+    else:
+        p = np.where(good, p / np.where(good, pn, 1.0), _vperp(a))
+    return c * a + s * p
+
+
+def _vcone(u: np.ndarray, a: np.ndarray, c: float, s: float) -> np.ndarray:
+    """Project the columns of ``u`` outside cone ``(a, acos c)``; others unchanged."""
+    k = _dot(u * a, 0)
+    if _min(k) >= c:
+        return u
+    out = k < c
+    if out.size <= 64:  # few columns: numpy call overhead dominates, project them all
+        return np.where(out, _vcone_all(u, a, c, s, k), u)
+    j = np.flatnonzero(out)
+    u = u.copy()
+    u[:, j] = _vcone_all(u[:, j], a[:, j], c, s, k[j])
+    return u
+
+
+def _vcaps_meet(u, a, ca, d, cb):
+    g = _dot(a * d, 0)
+    den = 1.0 - g * g
+    ok = den > 1e-12
+    den_s = np.where(ok, den, 1.0)
+    c1 = (ca - g * cb) / den_s
+    c2 = (cb - g * ca) / den_s
+    rad = (1.0 - (c1 * ca + c2 * cb)) / den_s
+    ok &= rad >= 0.0
+    c3 = np.sqrt(np.where(ok, rad, 0.0))
+    n = _vcross(a, d)
+    b = c1 * a + c2 * d
+    plus = _dot((b + c3 * n) * u, 0)
+    minus = _dot((b - c3 * n) * u, 0)
+    x = b + np.where(plus >= minus, c3, -c3) * n
+    xn = np.sqrt(_dot(x * x, 0))
+    return x / np.where(ok, xn, 1.0), ok
+
+
+def _vcap2(u, a, ca, sa, cla, d, cb, sb, clb):
+    pa = _vcone(u, a, ca, sa)
+    sel_a = _dot(pa * d, 0) >= clb
+    if _all(sel_a):
+        return pa
+    pb = _vcone(u, d, cb, sb)
+    sel_b = ~sel_a & (_dot(pb * a, 0) >= cla)
+    x, ok = _vcaps_meet(u, a, ca, d, cb)
+    ok &= (_dot(x * a, 0) >= cla) & (_dot(x * d, 0) >= clb)
+    sel_x = ~sel_a & ~sel_b & ok
+    return np.where(sel_b, pb, np.where(sel_x, x, pa))
+
+
+def _viterate(P, t, L, C, S, CL, h, d, fwd):
+    """Vectorised :func:`_iterate`; ``P`` is (N+1, 3, b), ``t`` and ``d`` are (3, b)."""
+    N = P.shape[0] - 1
+    tiny = 1e-12 * L
+    Q = np.empty_like(P)
+    Q[N] = t
+    if d is None:
+        q = t
+        start = N - 1
+        has_w = False
+        w = None
+    else:
+        q = t - L * d
+        Q[N - 1] = q
+        start = N - 2
+        has_w = fwd
+        w = -d
+    for i in range(start, -1, -1):
+        v = P[i] - q
+        n = np.sqrt(_dot(v * v, 0))
+        if _min(n) > tiny:
+            u = v / n
+        else:
+            good = n > tiny
+            u = np.where(good, v / np.where(good, n, 1.0), (P[i] - P[i + 1]) / L)
+        if has_w:
+            u = _vcone(u, w, C[i + 1], S[i + 1])
+        q = q + L * u
+        Q[i] = q
+        w = u
+        has_w = fwd
+    R = np.empty_like(P)
+    r = P[0]
+    R[0] = r
+    a = np.broadcast_to(np.asarray(h)[:, None], r.shape)
+    M = N if d is None else N - 1
+    for i in range(1, M + 1):
+        v = Q[i] - r
+        n = np.sqrt(_dot(v * v, 0))
+        if _min(n) > tiny:
+            u = v / n
+        else:
+            good = n > tiny
+            u = np.where(good, v / np.where(good, n, 1.0), a)
+        if d is not None and i == M:
+            u = _vcap2(u, a, C[i - 1], S[i - 1], CL[i - 1], d, C[N - 1], S[N - 1], CL[N - 1])
+        else:
+            u = _vcone(u, a, C[i - 1], S[i - 1])
+        r = r + L * u
+        R[i] = r
+        a = u
+    if d is None:
+        ok = np.ones(r.shape[1], dtype=bool)
+    else:
+        # columns whose last joint would exceed its limit get d projected onto its cone
+        ok = _dot(d * a, 0) >= CL[N - 1]
+        e = d if _all(ok) else np.where(ok, d, _vcone_all(d, a, C[N - 1], S[N - 1]))
+        r = r + L * e
+        R[N] = r
+    e = r - t
+    return R, np.sqrt(_dot(e * e, 0)), ok
+
+
+def _vstate_ok(P, L, CL, h, d):
+    N = P.shape[0] - 1
+    ok = np.ones(P.shape[2], dtype=bool)
+    a = np.broadcast_to(np.asarray(h)[:, None], P[0].shape)
+    for i in range(1, N + 1):
+        u = (P[i] - P[i - 1]) / L
+        n = np.sqrt(_dot(u * u, 0))
+        ok &= _dot(u * a, 0) >= CL[i - 1] * n
+        a = u / n
+    if d is not None:
+        ok &= (np.abs(a - d) <= 1e-12).all(axis=0)
+    return ok
+
+
+def serpentine_ik_batch(
+    nodes0: np.ndarray,
+    targets: np.ndarray,
+    link_length: float,
+    limits: np.ndarray | float,
+    *,
+    heading: Sequence[float] = (1.0, 0.0, 0.0),
+    tip_direction: np.ndarray | None = None,
+    options: SerpentineOptions = SerpentineOptions(),  # noqa: B008 (frozen, immutable)
+) -> dict[str, np.ndarray]:
+    """Vectorised :func:`serpentine_ik` over a batch of targets (no collision check).
+
+    The iteration and node loops are Python loops; every operation inside is a numpy
+    operation over the still-active rows (converged or stopped rows are removed from
+    the working set, so their nodes stop changing). The arithmetic is the same as in
+    :func:`serpentine_ik`, so results agree to rounding.
+
+    Parameters
+    ----------
+    nodes0 : (N+1, 3) or (B, N+1, 3) array_like
+        Initial nodes [m] (shared or per target); links ``link_length`` long.
+    targets : (B, 3) array_like
+        Tip targets [m].
+    link_length : float
+        Link length ``L`` [m].
+    limits : (N,) array_like or float
+        Per-joint bend limits [rad].
+    heading : (3,) array_like, optional
+        Base heading (normalised).
+    tip_direction : (3,) or (B, 3) array_like, optional
+        Required last-link direction(s) (normalised).
+    options : SerpentineOptions, optional
+
+    Returns
+    -------
+    dict
+        ``"nodes"`` (B, N+1, 3) [m], ``"iterations"`` (B,) int, ``"error"`` (B,) [m],
+        ``"converged"`` (B,) bool.
+
+    Raises
+    ------
+    ValueError
+        On malformed input (as :func:`serpentine_ik`).
+    """
+    L = _check_link_length(link_length)
+    T = np.asarray(targets, dtype=float)
+    if T.ndim != 2 or T.shape[1] != 3:
+        raise ValueError(f"targets must have shape (B, 3), got {T.shape}")
+    if not np.isfinite(T).all():
+        raise ValueError("targets must be finite")
+    B = T.shape[0]
+    P0 = np.asarray(nodes0, dtype=float)
+    if P0.ndim == 2:
+        P0 = np.broadcast_to(P0, (B, *P0.shape))
+    if P0.ndim != 3 or P0.shape[0] != B or P0.shape[2] != 3 or P0.shape[1] < 2:
+        raise ValueError(f"nodes0 must have shape (N+1, 3) or ({B}, N+1, 3), got {P0.shape}")
+    _check_chain(P0, L)
+    N = P0.shape[1] - 1
+    lim = _check_limits(limits, N)
+    h = _unit3(heading, "heading")
+    if not isinstance(options, SerpentineOptions):
+        raise ValueError("options must be a SerpentineOptions")
+    d = None
+    if tip_direction is not None:
+        D = np.asarray(tip_direction, dtype=float)
+        if D.shape == (3,):
+            D = np.broadcast_to(D, (B, 3))
+        if D.shape != (B, 3) or not np.isfinite(D).all():
+            raise ValueError(f"tip_direction must have shape (3,) or ({B}, 3) and be finite")
+        nrm = np.linalg.norm(D, axis=1, keepdims=True)
+        if (nrm < 1e-12).any():
+            raise ValueError("tip_direction must be non-zero")
+        d = np.ascontiguousarray((D / nrm).T)
+    C, S, CL = _cone_tables(lim)
+    tol = options.tolerance
+    fwd = bool(options.forward_cones)
+    W = int(options.stall_window)
+    ratio = options.stall_ratio
+
+    out_nodes = np.array(P0, dtype=float)  # (B, N+1, 3) copy
+    out_it = np.zeros(B, dtype=np.int64)
+    out_conv = np.zeros(B, dtype=bool)
+
+    P = np.ascontiguousarray(P0.transpose(1, 2, 0))  # (N+1, 3, B)
+    t = np.ascontiguousarray(T.T)
+    e = P[N] - t
+    err = np.sqrt(_dot(e * e, 0))
+    out_err = err.copy()
+    done = (err <= tol) & _vstate_ok(P, L, CL, h, d)
+    out_conv[done] = True
+    keep = ~done
+    act = np.flatnonzero(keep)
+    P, t, err = P[..., keep], t[:, keep], err[keep]
+    d = None if d is None else d[:, keep]
+    hist = np.empty((max(W, 1), err.size))  # ring buffer of the last W errors
+    hist[0] = err
+    for it in range(1, options.max_iterations + 1):
+        if act.size == 0:
+            break
+        P, err, ok = _viterate(P, t, L, C, S, CL, h, d, fwd)
+        conv = (err <= tol) & ok
+        fin = conv
+        if W and it >= W:
+            fin = fin | (err > ratio * hist[it % W])
+        if W:
+            hist[it % W] = err
+        if it == options.max_iterations:
+            fin = np.ones_like(conv)
+        if fin.any():
+            rows = act[fin]
+            out_nodes[rows] = P[..., fin].transpose(2, 0, 1)
+            out_it[rows] = it
+            out_err[rows] = err[fin]
+            out_conv[rows] = conv[fin]
+            keep = ~fin
+            act = act[keep]
+            P, t, err, hist = P[..., keep], t[:, keep], err[keep], hist[:, keep]
+            if d is not None:
+                d = d[:, keep]
+    return {"nodes": out_nodes, "iterations": out_it, "error": out_err, "converged": out_conv}
+
+
+# ------------------------------------------------------------------ Table III
+
+
+def table_iii(
+    n_targets: int = 200,
+    tolerances: Sequence[float] = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+    limits_deg: Sequence[float] = (60, 40, 20),
+    seed: int = 0,
+    link_length: float = 0.1285,
+    n_links: int = 8,
+    *,
+    forward_cones: bool = True,
+) -> list[dict[str, float]]:
+    """Reproduce the paper's Table III: iterations and time per solve vs ``D`` and limit.
+
+    For each limit, ``n_targets`` random configurations with every bend uniform in its
+    cone (:func:`sample_configurations`, seeded) give reachable tip targets; each is
+    solved from the straight arm along the heading ``+x`` with single
+    :func:`serpentine_ik` calls, timed with ``time.perf_counter``.
+
+    Parameters
+    ----------
+    n_targets : int
+        Targets per limit (the same targets for every tolerance).
+    tolerances : sequence of float
+        Tip tolerances ``D`` [m].
+    limits_deg : sequence of float
+        Bend limit of every joint [deg].
+    seed : int
+        Seed of the target generator.
+    link_length : float
+        ``L`` [m].
+    n_links : int
+        ``N``.
+    forward_cones : bool
+        Cone convention (see :class:`SerpentineOptions`).
+
+    Returns
+    -------
+    list of dict
+        One row per (limit, tolerance), limits outer: ``tolerance_m``, ``limit_deg``,
+        ``success_rate`` (fraction converged), ``iterations_median``,
+        ``iterations_p95``, ``time_median_ms``, ``time_p95_ms``.
+    """
+    straight = np.zeros((n_links + 1, 3))
+    straight[:, 0] = link_length * np.arange(n_links + 1)
+    rows = []
+    for k, lim_deg in enumerate(limits_deg):
+        lim = np.full(n_links, math.radians(lim_deg))
+        cfg = sample_configurations(n_targets, lim, link_length, rng=seed + 1000 * k)
+        targets = cfg[:, -1]
+        for tol in tolerances:
+            opts = SerpentineOptions(tolerance=tol, forward_cones=forward_cones)
+            its = np.empty(n_targets)
+            ts = np.empty(n_targets)
+            ok = np.empty(n_targets, dtype=bool)
+            for j in range(n_targets):
+                t0 = time.perf_counter()
+                r = serpentine_ik(straight, targets[j], link_length, lim, options=opts)
+                ts[j] = time.perf_counter() - t0
+                its[j] = r.iterations
+                ok[j] = r.converged
+            rows.append(
+                {
+                    "tolerance_m": float(tol),
+                    "limit_deg": float(lim_deg),
+                    "success_rate": float(ok.mean()),
+                    "iterations_median": float(np.median(its)),
+                    "iterations_p95": float(np.percentile(its, 95)),
+                    "time_median_ms": float(np.median(ts) * 1e3),
+                    "time_p95_ms": float(np.percentile(ts, 95) * 1e3),
+                }
+            )
+    return rows
