@@ -19,6 +19,10 @@ Sections
     reported apart) and ``blade_row``; ``nlp`` (target 300 ms) and ``sqp`` (target
     100 ms) on ``paper_cylinders`` warm-started from the reference with the CasADi
     functions built once; the certifier.
+``scan``
+    The heuristic serpentine IK for one target at D = 1e-6 m and 60 deg (target
+    0.25 ms) and batched (target 20,000 solves/s); ``nlp`` and ``qp`` IK per scan point
+    on ``blade_scan_vertical``.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ import numpy as np
 __all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ("kinematics", "envelope", "clearance", "methods")
+SECTIONS = ("kinematics", "envelope", "clearance", "methods", "scan")
 
 
 @dataclass
@@ -215,11 +219,61 @@ def bench_methods(repeats: int) -> list[Measurement]:
     return out
 
 
+def bench_scan(repeats: int) -> list[Measurement]:
+    from hrm_opt.problem import load_problem
+    from hrm_opt.serpentine import (
+        SerpentineOptions,
+        sample_configurations,
+        serpentine_ik,
+        serpentine_ik_batch,
+    )
+
+    L, n = 0.1285, 8
+    lim = np.full(n, math.radians(60.0))
+    chains = sample_configurations(max(200, 20 * repeats), lim, L, n_links=n, rng=0)
+    targets = chains[:, -1]
+    straight = np.column_stack([L * np.arange(n + 1), np.zeros(n + 1), np.zeros(n + 1)])
+    opts = SerpentineOptions(tolerance=1e-6)
+    times, iters = [], []
+    for t in targets:
+        t0 = time.perf_counter()
+        r = serpentine_ik(straight, t, L, lim, options=opts)
+        times.append(time.perf_counter() - t0)
+        iters.append(r.iterations)
+    out = [
+        _stats("scan", "heuristic IK, one target, D = 1e-6 m, 60 deg", times, 0.25,
+               iterations_median=float(np.median(iters)))
+    ]  # fmt: skip
+    B = 2000
+    big = sample_configurations(B, lim, L, n_links=n, rng=1)[:, -1]
+    bt = _time(
+        lambda: serpentine_ik_batch(straight, big, L, lim, options=opts), max(3, repeats // 3)
+    )
+    out.append(
+        _stats("scan", f"heuristic IK, batch of {B} (per solve)", np.array(bt) / B,
+               1e3 / 20000, solves_per_s=float(B / np.median(bt)))
+    )  # fmt: skip
+    from hrm_opt.methods.scan import ScanOptions, _solver
+
+    prob = load_problem(ROOT / "problems" / "blade_scan_vertical.toml")
+    path = prob.task.path
+    for method in ("nlp", "qp"):
+        solver, _ = _solver(prob, method, ScanOptions())
+        ts, q = [], prob.task.initial
+        for k in range(len(path)):
+            r = solver.solve(path.positions[k], path.axes[k], q)
+            ts.append(r.time_s)
+            q = r.q if r.converged else q
+        out.append(_stats("scan", f"{method} IK per scan point, blade_scan_vertical", ts))
+    return out
+
+
 _RUNNERS = {
     "kinematics": bench_kinematics,
     "envelope": bench_envelope,
     "clearance": bench_clearance,
     "methods": bench_methods,
+    "scan": bench_scan,
 }
 
 

@@ -326,6 +326,24 @@ class QpIk(_IkBase):
                 out.append((float(d), n, i, t))
         return out
 
+    def _onto_cones(self, q):
+        """Pull joints whose bend exceeds its limit (linearisation overshoot) back onto the
+        cone by scaling their two angles (bisection on ``cos(s a) cos(s b)``)."""
+        for j, (ia, ib) in enumerate(self.pairs):
+            c_lim = math.cos(self.limits[j])
+            a, b = q[ia], q[ib]
+            if math.cos(a) * math.cos(b) >= c_lim:
+                continue
+            lo, hi = 0.0, 1.0
+            for _ in range(40):
+                mid = 0.5 * (lo + hi)
+                if math.cos(mid * a) * math.cos(mid * b) >= c_lim:
+                    lo = mid
+                else:
+                    hi = mid
+            q[ia], q[ib] = lo * a, lo * b
+        return q
+
     def solve(self, target, axis, q_prev) -> IkResult:
         import qpsolvers
         import scipy.sparse as sp
@@ -391,7 +409,7 @@ class QpIk(_IkBase):
             if dq is None or not np.all(np.isfinite(dq)):
                 msg = f"QP failed at step {it}"
                 break
-            q = q + dq
+            q = self._onto_cones(q + dq)
             e_pos, e_ax = self.errors(q, target, axis)
             if e_pos <= o.position_tolerance and (not self.orientation or e_ax <= o.axis_tolerance):
                 msg = f"converged in {it} QP steps"
