@@ -145,10 +145,10 @@ SHIPPED = sorted(p.stem for p in (ROOT / "problems").glob("*.toml"))
 def test_every_method_on_every_shipped_problem_is_certified(name):
     """No method claims success that the certifier does not confirm, on any problem."""
     problem = load_problem(ROOT / "problems" / f"{name}.toml")
-    for method in available_methods():
-        r = solve(
-            problem, method, options={"time_limit": 20.0} if method in ("nlp", "sqp") else None
-        )
+    traverse = problem.task.kind == "traverse"
+    for method in available_methods(problem.task.kind):
+        limit = traverse and method in ("nlp", "sqp")
+        r = solve(problem, method, options={"time_limit": 20.0} if limit else None)
         assert r.status in set(Status), (name, method)
         assert r.message, (name, method)
         if r.nodes is not None:
