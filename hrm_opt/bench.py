@@ -23,6 +23,10 @@ Sections
     The heuristic serpentine IK for one target at D = 1e-6 m and 60 deg (target
     0.25 ms) and batched (target 20,000 solves/s); ``nlp`` and ``qp`` IK per scan point
     on ``blade_scan_vertical``.
+``table_iii``
+    The paper's Table III grid (D in 10..0.001 mm, limits 60/40/20 deg, 200 reachable
+    targets per cell) for the heuristic, ``qp`` and ``nlp``: success rate, iterations
+    (median, p95, and the paper's count for the heuristic), time per solve.
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ import numpy as np
 __all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ("kinematics", "envelope", "clearance", "methods", "scan")
+SECTIONS = ("kinematics", "envelope", "clearance", "methods", "scan", "table_iii")
 
 
 @dataclass
@@ -268,12 +272,46 @@ def bench_scan(repeats: int) -> list[Measurement]:
     return out
 
 
+#: the paper's Table III (iterations of its heuristic), for the comparison column
+PAPER_TABLE_III = {
+    (1e-2, 60): 2, (1e-3, 60): 5, (1e-4, 60): 7, (1e-5, 60): 9, (1e-6, 60): 12,
+    (1e-2, 40): 3, (1e-3, 40): 5, (1e-4, 40): 8, (1e-5, 40): 10, (1e-6, 40): 13,
+    (1e-2, 20): 5, (1e-3, 20): 8, (1e-4, 20): 12, (1e-5, 20): 16, (1e-6, 20): 20,
+}  # fmt: skip
+
+
+def bench_table_iii(repeats: int) -> list[Measurement]:
+    """Table III for the heuristic, ``qp`` and ``nlp``: 200 targets per cell (20 quick)."""
+    from hrm_opt.ik import table_iii
+
+    n = 200 if repeats > 3 else 20
+    out = []
+    for method in ("heuristic", "qp", "nlp"):
+        for row in table_iii(method, n_targets=n):
+            tol, lim = row["tolerance_m"], row["limit_deg"]
+            extra = {
+                "success": row["success_rate"],
+                "iterations_median": row["iterations_median"],
+                "iterations_p95": row["iterations_p95"],
+                "time_p95_ms": row["time_p95_ms"],
+            }
+            if method == "heuristic":
+                extra["paper_iterations"] = PAPER_TABLE_III.get((tol, int(lim)), math.nan)
+            nan = math.nan
+            out.append(
+                Measurement("table_iii", f"{method}, D = {tol * 1e3:g} mm, limit {lim:g} deg",
+                            row["time_median_ms"], nan, nan, nan, nan, n, None, extra)
+            )  # fmt: skip
+    return out
+
+
 _RUNNERS = {
     "kinematics": bench_kinematics,
     "envelope": bench_envelope,
     "clearance": bench_clearance,
     "methods": bench_methods,
     "scan": bench_scan,
+    "table_iii": bench_table_iii,
 }
 
 

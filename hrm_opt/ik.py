@@ -38,7 +38,7 @@ import numpy as np
 from hrm_opt._qp import solver_settings
 from hrm_opt.scene import rotation_from_axis
 
-__all__ = ["IkOptions", "IkResult", "NlpIk", "QpIk", "link_points"]
+__all__ = ["IkOptions", "IkResult", "NlpIk", "QpIk", "link_points", "table_iii"]
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,8 @@ def link_points(nodes, samples: int):
 
 
 class _IkBase:
-    def __init__(self, problem, options: IkOptions):
+    def __init__(self, problem, options: IkOptions, *, limits=None, orientation=None,
+                 confined_joints=None):  # fmt: skip
         self.problem = problem
         self.options = options
         robot = problem.robot
@@ -135,9 +136,10 @@ class _IkBase:
         self.L = robot.link_length
         self.r = robot.link_radius
         task = problem.task
-        self.limits = task.bend_limits(robot)
-        self.orientation = bool(task.orientation)
-        w = np.where(np.arange(robot.n_joints) < task.confined_joints, options.w_confined, 1.0)
+        self.limits = np.asarray(task.bend_limits(robot) if limits is None else limits, float)
+        self.orientation = bool(task.orientation if orientation is None else orientation)
+        n_conf = task.confined_joints if confined_joints is None else int(confined_joints)
+        w = np.where(np.arange(robot.n_joints) < n_conf, options.w_confined, 1.0)
         self.weights = np.zeros(robot.nq)
         for uj in robot.joints:
             self.weights[list(uj.q_index)] = w[uj.index]
@@ -193,9 +195,9 @@ class _IkBase:
 class NlpIk(_IkBase):
     """IPOPT on the IK problem of the module docstring (built once, solved per point)."""
 
-    def __init__(self, problem, options: IkOptions | None = None):
+    def __init__(self, problem, options: IkOptions | None = None, **task):
         options = options or IkOptions()
-        super().__init__(problem, options)
+        super().__init__(problem, options, **task)
         t0 = time.perf_counter()
         q, nodes, pts = self._q, self._nodes, self._pts
         nq = self.robot.nq
@@ -288,9 +290,9 @@ class NlpIk(_IkBase):
 class QpIk(_IkBase):
     """Differential IK through qpsolvers (pink style); see the module docstring."""
 
-    def __init__(self, problem, options: IkOptions | None = None):
+    def __init__(self, problem, options: IkOptions | None = None, **task):
         options = options or IkOptions()
-        super().__init__(problem, options)
+        super().__init__(problem, options, **task)
         import qpsolvers
 
         if options.qp_solver not in qpsolvers.available_solvers:
@@ -433,3 +435,67 @@ def _node_jacobian(kin, nq: int) -> ca.Function:
         nodes = kin.nodes_fn(q)
         _NODE_JAC[key] = ca.Function("node_jac", [q], [ca.jacobian(ca.vec(nodes.T), q)])
     return _NODE_JAC[key]
+
+
+def table_iii(
+    method: str,
+    n_targets: int = 200,
+    tolerances=(1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+    limits_deg=(60, 40, 20),
+    seed: int = 0,
+    urdf=None,
+) -> list[dict]:
+    """The paper's Table III grid for ``method`` in ``{"heuristic", "nlp", "qp"}``.
+
+    The targets are those of :func:`hrm_opt.serpentine.table_iii` (reachable tips of
+    random configurations whose every bend is within the limit, seeded), solved from the
+    straight arm without obstacles, position only; the tolerance ``D`` [m] is the tip
+    tolerance of the solve. Rows as :func:`hrm_opt.serpentine.table_row`.
+
+    Parameters
+    ----------
+    method : str
+    n_targets : int
+        Targets per limit.
+    tolerances : sequence of float
+        ``D`` [m].
+    limits_deg : sequence of float
+        Bend limit of every joint [deg].
+    seed : int
+    urdf : path, optional
+        Fixed-base model (default ``models/urdf/hrm16.urdf``).
+    """
+    from pathlib import Path
+
+    from hrm_opt import serpentine
+    from hrm_opt.problem import Problem
+    from hrm_opt.robot import HRM
+    from hrm_opt.scene import Scene
+
+    if method == "heuristic":
+        return serpentine.table_iii(n_targets, tolerances, limits_deg, seed)
+    if method not in ("nlp", "qp"):
+        raise ValueError(f"method must be heuristic, nlp or qp, got {method!r}")
+    if urdf is None:
+        urdf = Path(__file__).resolve().parent.parent / "models" / "urdf" / "hrm16.urdf"
+    robot = HRM.from_urdf(urdf)
+    problem = Problem(name="table_iii", robot=robot, scene=Scene([]), task=None)
+    rows = []
+    q0 = np.zeros(robot.nq)
+    for k, lim_deg in enumerate(limits_deg):
+        lim = np.full(robot.n_joints, math.radians(lim_deg))
+        cfg = serpentine.sample_configurations(
+            n_targets, lim, robot.link_length, rng=seed + 1000 * k
+        )
+        targets = cfg[:, -1]
+        for tol in tolerances:
+            opts = IkOptions(position_tolerance=float(tol), max_iterations=300)
+            cls = NlpIk if method == "nlp" else QpIk
+            ik = cls(problem, opts, limits=lim, orientation=False, confined_joints=0)
+            its, ts, ok = np.empty(n_targets), np.empty(n_targets), np.empty(n_targets, bool)
+            for j, t in enumerate(targets):
+                r = ik.solve(t, np.array([1.0, 0.0, 0.0]), q0)
+                its[j], ts[j] = r.iterations, r.time_s
+                ok[j] = r.converged and float(np.max(robot.bend_angles(r.q) - lim)) <= 1e-6
+            rows.append(serpentine.table_row(tol, lim_deg, ok, its, ts))
+    return rows

@@ -139,6 +139,7 @@ __all__ = [
     "serpentine_ik",
     "serpentine_ik_batch",
     "table_iii",
+    "table_row",
 ]
 
 #: slack added to every limit when *accepting* a direction as inside a cone [rad]
@@ -1095,15 +1096,19 @@ def table_iii(
                 ts[j] = time.perf_counter() - t0
                 its[j] = r.iterations
                 ok[j] = r.converged
-            rows.append(
-                {
-                    "tolerance_m": float(tol),
-                    "limit_deg": float(lim_deg),
-                    "success_rate": float(ok.mean()),
-                    "iterations_median": float(np.median(its)),
-                    "iterations_p95": float(np.percentile(its, 95)),
-                    "time_median_ms": float(np.median(ts) * 1e3),
-                    "time_p95_ms": float(np.percentile(ts, 95) * 1e3),
-                }
-            )
+            rows.append(table_row(tol, lim_deg, ok, its, ts))
     return rows
+
+
+def table_row(tolerance: float, limit_deg: float, ok, iterations, times_s) -> dict[str, float]:
+    """One Table III row from per-target outcomes (converged flags, iterations, times [s])."""
+    ok, its, ts = np.asarray(ok, bool), np.asarray(iterations, float), np.asarray(times_s, float)
+    return {
+        "tolerance_m": float(tolerance),
+        "limit_deg": float(limit_deg),
+        "success_rate": float(ok.mean()),
+        "iterations_median": float(np.median(its)),
+        "iterations_p95": float(np.percentile(its, 95)),
+        "time_median_ms": float(np.median(ts) * 1e3),
+        "time_p95_ms": float(np.percentile(ts, 95) * 1e3),
+    }

@@ -1,0 +1,79 @@
+"""Optimisation IK (nlp, qp) on reachable targets, and the Table III grid."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hrm_opt.ik import IkOptions, NlpIk, QpIk, link_points, table_iii
+from hrm_opt.problem import Problem
+from hrm_opt.robot import HRM
+from hrm_opt.scene import Scene, Sphere
+from hrm_opt.serpentine import sample_configurations
+
+from .conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return HRM.from_urdf(ROOT / "models" / "urdf" / "hrm16.urdf")
+
+
+def _free(robot, obstacles=()):
+    return Problem(name="free", robot=robot, scene=Scene(list(obstacles)), task=None)
+
+
+@pytest.mark.parametrize("cls", [NlpIk, QpIk])
+def test_reachable_targets_are_reached_within_regional_limits(robot, cls):
+    lim = np.radians([30.0] * 4 + [45.0] * 4)
+    targets = sample_configurations(30, lim, robot.link_length, rng=5)[:, -1]
+    ik = cls(_free(robot), IkOptions(), limits=lim, orientation=False, confined_joints=4)
+    ok = 0
+    for t in targets:
+        r = ik.solve(t, np.array([1.0, 0.0, 0.0]), np.zeros(robot.nq))
+        if r.converged:
+            ok += 1
+            assert np.linalg.norm(robot.nodes(r.q)[-1] - t) <= 1e-4 + 1e-9
+            assert np.all(robot.bend_angles(r.q) <= lim + 1e-6)
+    assert ok >= 29, f"{cls.__name__}: {ok}/30"
+
+
+@pytest.mark.parametrize("cls", [NlpIk, QpIk])
+def test_camera_axis_and_obstacle_clearance(robot, cls):
+    """Orientation held, and a sphere put on the obstacle-free solution is avoided."""
+    cfg = sample_configurations(1, np.radians([40.0] * 8), robot.link_length, rng=2)[0]
+    target = cfg[-1]
+    axis = (cfg[-1] - cfg[-2]) / robot.link_length
+    lim = np.full(8, math.radians(60))
+    free = cls(_free(robot), IkOptions(), limits=lim, orientation=True, confined_joints=0)
+    r0 = free.solve(target, axis, np.zeros(robot.nq))
+    assert r0.converged, r0.message
+    nodes = robot.nodes(r0.q)
+    d = nodes[4] - nodes[3]
+    side = np.cross(d, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    centre = nodes[4] + 0.07 * side  # 30 mm from the surface of the free solution's link
+    sphere = Sphere.make("ball", centre, 0.04)
+    pts0 = link_points(nodes, 9)
+    assert np.linalg.norm(pts0 - centre, axis=1).min() - 0.04 - robot.link_radius < 0
+    ik = cls(_free(robot, [sphere]), IkOptions(), limits=lim, orientation=True,
+             confined_joints=0)  # fmt: skip
+    r = ik.solve(target, axis, np.zeros(robot.nq))
+    assert r.converged, r.message
+    assert r.axis_error <= 0.01 + 1e-9
+    pts = link_points(robot.nodes(r.q), 17)
+    gap = np.linalg.norm(pts - centre, axis=1).min() - 0.04 - robot.link_radius
+    assert gap >= -1e-3  # the IK keeps 3 mm at its 5 samples per link
+
+
+def test_table_iii_rows(robot):
+    for method in ("heuristic", "qp", "nlp"):
+        rows = table_iii(method, n_targets=5, tolerances=(1e-3,), limits_deg=(60,))
+        assert len(rows) == 1
+        row = rows[0]
+        assert row["success_rate"] >= 0.8 and row["iterations_median"] >= 1
+        assert row["time_median_ms"] > 0
+    with pytest.raises(ValueError):
+        table_iii("magic", n_targets=1)
