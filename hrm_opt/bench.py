@@ -23,6 +23,10 @@ Sections
     The heuristic serpentine IK for one target at D = 1e-6 m and 60 deg (target
     0.25 ms) and batched (target 20,000 solves/s); ``nlp`` and ``qp`` IK per scan point
     on ``blade_scan_vertical``.
+``timing``
+    toppra with 18 joint DOF, 24 cable speed and acceleration constraints and the
+    platform limits on the paper_cylinders traverse, 200 gridpoints (target 50 ms) and
+    1000 (the 200-point duration should be within 2 %).
 ``table_iii``
     The paper's Table III grid (D in 10..0.001 mm, limits 60/40/20 deg, 200 reachable
     targets per cell) for the heuristic, ``qp`` and ``nlp``: success rate, iterations
@@ -44,7 +48,7 @@ import numpy as np
 __all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ("kinematics", "envelope", "clearance", "methods", "scan", "table_iii")
+SECTIONS = ("kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii")
 
 
 @dataclass
@@ -272,6 +276,33 @@ def bench_scan(repeats: int) -> list[Measurement]:
     return out
 
 
+def bench_timing(repeats: int) -> list[Measurement]:
+    """toppra on the paper_cylinders traverse (geometric result): 18 DOF + 24 cables."""
+    from hrm_opt.methods import solve
+    from hrm_opt.problem import load_problem
+    from hrm_opt.timing import TimingOptions, time_parametrize
+
+    prob = load_problem(ROOT / "problems" / "paper_cylinders.toml")
+    res = solve(prob, "geometric")
+    out = []
+    runs = {}
+    for grid in (200, 1000):
+        trs = [time_parametrize(prob, res, TimingOptions(gridpoints=grid, recertify=False))
+               for _ in range(max(3, repeats // 2))]  # fmt: skip
+        runs[grid] = trs[-1]
+        out.append(
+            _stats("timing", f"toppra, {grid} gridpoints (paper_cylinders)",
+                   [t.stats["toppra_s"] for t in trs], 50.0 if grid == 200 else None,
+                   duration_s=trs[-1].stats["toppra_duration_s"],
+                   exported_duration_s=trs[-1].duration,
+                   peak_utilisation=max(trs[-1].utilisation.values()))
+        )  # fmt: skip
+    d200 = runs[200].stats["toppra_duration_s"]
+    d1000 = runs[1000].stats["toppra_duration_s"]
+    out[0].extra["duration_vs_1000_pct"] = 100.0 * (d200 - d1000) / d1000
+    return out
+
+
 #: the paper's Table III (iterations of its heuristic), for the comparison column
 PAPER_TABLE_III = {
     (1e-2, 60): 2, (1e-3, 60): 5, (1e-4, 60): 7, (1e-5, 60): 9, (1e-6, 60): 12,
@@ -311,6 +342,7 @@ _RUNNERS = {
     "clearance": bench_clearance,
     "methods": bench_methods,
     "scan": bench_scan,
+    "timing": bench_timing,
     "table_iii": bench_table_iii,
 }
 

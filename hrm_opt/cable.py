@@ -217,6 +217,25 @@ class CableModel:
             J[rows, self.idx_n[k]] = self.sigma[k] * Jj[k, :, 1]
         return J
 
+    def lengths_batch(self, qs) -> np.ndarray:
+        """Cable lengths ``(M, m N)`` for many configurations ``(M, nq)`` [m]."""
+        tm, tn = self.joint_angles(np.atleast_2d(qs))
+        out = joint_cable_lengths(tm, tn, self.drive)
+        return out.reshape(out.shape[0], -1)
+
+    def jacobian_batch(self, qs) -> np.ndarray:
+        """Jacobians ``(M, m N, nq)`` for many configurations ``(M, nq)`` [m/rad]."""
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        tm, tn = self.joint_angles(qs)
+        Jj = joint_cable_jacobian(tm, tn, self.drive)  # (M, N, m, 2)
+        m = self.drive.cables_per_joint
+        J = np.zeros((len(qs), self.n_cables, self.nq))
+        for k in range(self.n_joints):
+            rows = slice(k * m, (k + 1) * m)
+            J[:, rows, self.idx_m[k]] = Jj[:, k, :, 0]
+            J[:, rows, self.idx_n[k]] = self.sigma[k] * Jj[:, k, :, 1]
+        return J
+
     def inverse(self, lengths, q0=None, *, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
         """Joint angles from cable lengths by Gauss-Newton, joint by joint.
 

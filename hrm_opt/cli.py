@@ -91,7 +91,17 @@ def _cmd_solve(args) -> int:
         if args.method != "sqp":
             raise BadInputError("only the sqp method takes a QP solver", field="--qp-solver")
         options["qp_solver"] = args.qp_solver
+    if args.timing is False and (args.csv or args.npz or args.rate is not None):
+        raise BadInputError("--csv, --npz and --rate need --timing", field="--timing")
+    if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
+        raise BadInputError(f"must be a positive number of Hz, got {args.rate}", field="--rate")
     result = solve(problem, args.method, seed=args.seed, options=options)
+    timed = None
+    if args.timing and result.success:
+        from hrm_opt.timing import TimingOptions, time_parametrize
+
+        timed = time_parametrize(problem, result, TimingOptions(rate=args.rate or 100.0))
+        result.timing = timed.summary()
     cert = result.certificate or {}
     print(f"problem      {problem.name}  ({problem.source})")
     print(f"method       {result.method}  (seed {result.seed})")
@@ -118,6 +128,17 @@ def _cmd_solve(args) -> int:
         if isinstance(v, int | float) and k != "solve_s"
     )
     print(f"solve time   {result.solve_time_s * 1000:.1f} ms  ({times})")
+    if timed is not None:
+        print(f"timing       {timed.message if timed.ok else 'failed: ' + timed.message}")
+        if timed.ok:
+            peaks = ", ".join(f"{k} {v:.3f}" for k, v in timed.utilisation.items())
+            print(f"peak use     {peaks}")
+            if args.csv:
+                timed.save_csv(args.csv, problem.robot)
+                print(f"csv          {args.csv}")
+            if args.npz:
+                timed.save_npz(args.npz)
+                print(f"npz          {args.npz}")
     if args.json:
         result.save(args.json)
         print(f"result       {args.json}")
@@ -265,6 +286,12 @@ def build_parser() -> argparse.ArgumentParser:
     solve_p.add_argument(
         "--qp-solver", default=None, help="QP backend of the sqp method (qpsolvers name)"
     )
+    solve_p.add_argument(
+        "--timing", action="store_true", help="time-parametrise the certified path (toppra)"
+    )
+    solve_p.add_argument("--rate", type=float, default=None, help="control rate [Hz], 100")
+    solve_p.add_argument("--csv", metavar="FILE", help="write the timed trajectory as CSV")
+    solve_p.add_argument("--npz", metavar="FILE", help="write the timed trajectory as NPZ")
     solve_p.set_defaults(func=_cmd_solve)
 
     bench = sub.add_parser("bench", help="measure the speed targets (medians with spread)")

@@ -107,6 +107,7 @@ class Result:
     certificate: dict | None = None
     seed: int = 0
     reference: np.ndarray | None = None
+    timing: dict | None = None
 
     @property
     def success(self) -> bool:
@@ -132,6 +133,8 @@ class Result:
             "goal_fraction": self.goal_fraction,
             "nodes": self.nodes,
         }
+        if self.timing is not None:
+            out["timing"] = self.timing
         if include_samples:
             out["d"] = self.d
             out["q"] = self.q
@@ -172,6 +175,7 @@ class Result:
             max_bend_deg=num(d.get("max_bend_deg")),
             solve_time_s=float(d.get("solve_time_s", 0.0)),
             timings=d.get("timings", {}),
+            timing=d.get("timing"),
             stats=d.get("stats", {}),
             metrics=d.get("metrics", {}),
             certificate=d.get("certificate"),

@@ -108,3 +108,22 @@ def test_solve_command_json(tmp_path):
         assert key in data
     assert data["status"] == "success"
     assert len(data["q"][0]) == 18
+
+
+def test_solve_with_timing(tmp_path):
+    out, csv = tmp_path / "r.json", tmp_path / "t.csv"
+    proc = run("solve", str(ROOT / "problems" / "paper_sine.toml"), "--method", "geometric",
+               "--timing", "--rate", "50", "--csv", str(csv), "--json", str(out))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    timing = json.loads(out.read_text())["timing"]
+    assert timing["ok"] and timing["duration_s"] > 0 and timing["rate_hz"] == 50
+    assert set(timing["peak_utilisation"]) >= {"joint_velocity", "cable_speed"}
+    assert max(timing["peak_utilisation"].values()) <= 1.01
+    assert csv.read_text().startswith("t[s],")
+
+
+@pytest.mark.parametrize("args", [["--rate", "-5", "--timing"], ["--csv", "x.csv"]])
+def test_timing_bad_arguments(args):
+    proc = run("solve", str(ROOT / "problems" / "paper_sine.toml"), "--method", "geometric", *args)
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
