@@ -171,6 +171,46 @@ def _cmd_bench(args) -> int:
     return EXIT_OK
 
 
+# ---------------------------------------------------------------- view
+def _cmd_view(args) -> int:
+    import time
+
+    from hrm_opt.problem import load_problem
+    from hrm_opt.result import Result
+
+    problem = load_problem(args.problem)
+    results = []
+    for f in args.result or []:
+        try:
+            with open(f) as fh:
+                results.append(Result.from_dict(json.load(fh)))
+        except FileNotFoundError:
+            raise BadInputError("result file not found", source=f) from None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise BadInputError(f"not a hrm-opt JSON result ({exc})", source=f) from None
+    timed = None
+    if args.animate:
+        ok = [r for r in results if r.success]
+        if not ok:
+            raise BadInputError("needs a successful --result to animate", field="--animate")
+        from hrm_opt.timing import time_parametrize
+
+        timed = time_parametrize(problem, ok[0])
+    from hrm_opt.viewer import view_results
+
+    view = view_results(problem, results, timed=timed)
+    if args.html:
+        size = view.save_html(args.html)
+        print(f"html         {args.html}  ({size / 1024:.0f} KiB, opens without a server)")
+        return EXIT_OK
+    print(f"meshcat      {view.url}")
+    if args.no_wait:
+        return EXIT_OK
+    print("press Ctrl-C to stop the server")
+    while True:  # the server lives as long as this process
+        time.sleep(3600)
+
+
 # ---------------------------------------------------------------- envelope
 def _cmd_envelope(args) -> int:
     from hrm_opt.envelope import ALPHA_MAX, summarize
@@ -293,6 +333,14 @@ def build_parser() -> argparse.ArgumentParser:
     solve_p.add_argument("--csv", metavar="FILE", help="write the timed trajectory as CSV")
     solve_p.add_argument("--npz", metavar="FILE", help="write the timed trajectory as NPZ")
     solve_p.set_defaults(func=_cmd_solve)
+
+    view = sub.add_parser("view", help="show a problem and results in the browser (meshcat)")
+    view.add_argument("problem", help="problem file (TOML)")
+    view.add_argument("--result", action="append", metavar="R.json", help="a JSON result")
+    view.add_argument("--html", metavar="FILE", help="write a static HTML file instead")
+    view.add_argument("--animate", action="store_true", help="animate the first success")
+    view.add_argument("--no-wait", action="store_true", help=argparse.SUPPRESS)
+    view.set_defaults(func=_cmd_view)
 
     bench = sub.add_parser("bench", help="measure the speed targets (medians with spread)")
     bench.add_argument("--quick", action="store_true", help="3 repeats instead of 11")

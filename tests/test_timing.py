@@ -134,3 +134,13 @@ def test_uncertified_results_are_not_timed(cylinders):
     bad = solve(p, "inflation")
     tr = time_parametrize(p, bad)
     assert not tr.ok and "certified" in tr.message
+
+
+def test_utilisation_plot(cylinders, timed, tmp_path):
+    from hrm_opt.timing import plot_utilisation
+
+    p, _ = cylinders
+    _, lim = path_constraints(p)
+    f = tmp_path / "util.png"
+    plot_utilisation(timed, lim, f)
+    assert f.stat().st_size > 5000

@@ -1,0 +1,75 @@
+"""The meshcat scene as a static HTML file, rendered by a real (headless) Chromium."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from hrm_opt.methods import solve
+from hrm_opt.problem import load_problem
+from hrm_opt.timing import time_parametrize
+from hrm_opt.viewer import ARM_COLOR, view_results
+
+from .conftest import ROOT
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@pytest.fixture(scope="module")
+def html(tmp_path_factory):
+    p = load_problem(ROOT / "problems" / "paper_cylinders.toml")
+    results = [solve(p, m) for m in ("inflation", "geometric")]
+    timed = time_parametrize(p, results[1])
+    view = view_results(p, results, timed=timed, pipeline_radius=0.073)
+    f = tmp_path_factory.mktemp("view") / "paper_cylinders.html"
+    size = view.save_html(f)
+    print(f"\nstatic HTML of paper_cylinders: {size / 1024:.0f} KiB")
+    return f, size
+
+
+def test_static_html_is_self_contained(html):
+    f, size = html
+    text = f.read_text()
+    assert "<html" in text.lower() and "meshcat" in text.lower()
+    assert "127.0.0.1" not in text.split("<script")[0]  # no server needed to open it
+    assert size < 3_000_000
+
+
+def _orange_pixels(png) -> int:
+    import matplotlib.image as mpimg
+    from matplotlib.colors import rgb_to_hsv
+
+    img = mpimg.imread(png)[..., :3]
+    hsv = rgb_to_hsv(img)
+    target = rgb_to_hsv(np.array([[ARM_COLOR]]))[0, 0, 0]
+    hue = np.abs(hsv[..., 0] - target)
+    return int(np.sum((hue < 0.04) & (hsv[..., 1] > 0.6) & (hsv[..., 2] > 0.35)))
+
+
+def test_scene_renders_in_chromium(html, tmp_path):
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
+    f, _ = html
+    png = tmp_path / "shot.png"
+    cmd = [
+        exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-quic",
+        "--no-first-run", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=800,600",
+        "--virtual-time-budget=5000", f"--screenshot={png}", f.as_uri(),
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert png.exists(), proc.stderr[-2000:]
+    n = _orange_pixels(png)
+    print(f"\narm-coloured pixels in the 800x600 screenshot: {n}")
+    assert n > 2000, "the arm is not visible: the scene did not render"
