@@ -250,7 +250,7 @@ fig.tight_layout(); fig.savefig(OUT / "fig13.png", dpi=100)
             """\
 from hrm_opt import compare, family_problems, summarize
 from hrm_opt.compare import format_table, paired
-problems = family_problems("cylinders?n=2&gap=1.3..1.6&seed=3") + family_problems("plates?n=2&gap=1.3..1.6&seed=101")
+problems = family_problems("cylinders?n=1&gap=1.5&seed=3") + family_problems("plates?n=2&gap=1.3..1.6&seed=101")
 opts = {m: {"time_limit": 8.0} for m in ("nlp", "sqp")}
 results = compare(problems, ("inflation", "geometric", "nlp", "sqp"), options=opts)
 rows = summarize(results)

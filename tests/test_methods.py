@@ -141,7 +141,10 @@ def test_other_qp_backends(cylinders, solver):
 SHIPPED = sorted(p.stem for p in (ROOT / "problems").glob("*.toml"))
 
 
-@pytest.mark.parametrize("name", [n for n in SHIPPED if n != "paper_cylinders"])
+# paper_cylinders and blade_scan_vertical have their own tests (test_methods, test_scan)
+@pytest.mark.parametrize(
+    "name", [n for n in SHIPPED if n not in ("paper_cylinders", "blade_scan_vertical")]
+)
 def test_every_method_on_every_shipped_problem_is_certified(name):
     """No method claims success that the certifier does not confirm, on any problem."""
     problem = load_problem(ROOT / "problems" / f"{name}.toml")
