@@ -127,3 +127,22 @@ def test_timing_bad_arguments(args):
     proc = run("solve", str(ROOT / "problems" / "paper_sine.toml"), "--method", "geometric", *args)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_view_writes_static_html(tmp_path):
+    res, html = tmp_path / "r.json", tmp_path / "v.html"
+    proc = run("solve", str(ROOT / "problems" / "paper_sine.toml"), "--method", "geometric",
+               "--json", str(res))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    proc = run("view", str(ROOT / "problems" / "paper_sine.toml"), "--result", str(res),
+               "--animate", "--html", str(html))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert html.stat().st_size > 100_000 and "KiB" in proc.stdout
+
+
+def test_view_bad_result_file(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    proc = run("view", str(ROOT / "problems" / "paper_sine.toml"), "--result", str(bad),
+               "--html", str(tmp_path / "v.html"))  # fmt: skip
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
