@@ -508,7 +508,8 @@ class BatchReport:
     elapsed_s : float
         Wall-clock time of the runs [s].
     executor : str
-        ``"local"`` or ``"dask"``; ``workers`` the runs in flight at a time.
+        ``"local"`` or ``"dask"`` (empty when nothing had to run); ``workers`` the runs
+        in flight at a time.
     """
 
     total: int = 0
@@ -516,7 +517,7 @@ class BatchReport:
     stored: int = 0
     statuses: dict = field(default_factory=dict)
     elapsed_s: float = 0.0
-    executor: str = "local"
+    executor: str = ""
     workers: int = 0
 
     @property
@@ -590,22 +591,25 @@ def run_batch(
     options = options or BatchOptions()
     own_store = not isinstance(db, ResultStore)
     if own_store:
-        check_store(db)  # refuse a bad file before connecting to a cluster
-    own_executor = executor is None
+        # refuse a bad file, and learn what is stored, before connecting to a cluster
+        if check_store(db):
+            with ResultStore(db, readonly=True) as ro:
+                stored = ro.statuses()
+        else:
+            stored = {}
+    else:
+        stored = db.statuses()
+    redo = {"error"} if options.retry_errors else set()
+    pending = [r for r in runs if r.id not in stored or stored[r.id] in redo]
+    report = BatchReport(total=len(runs), skipped=len(runs) - len(pending))
+    own_executor = executor is None and bool(pending)
     if own_executor:
         executor = make_executor(options.dask, options.workers, options.timeout_s)
+    if executor is not None:
+        report.executor, report.workers = executor.name, executor.workers
     try:
         store = ResultStore(db) if own_store else db
         try:
-            stored = store.statuses()
-            redo = {"error"} if options.retry_errors else set()
-            pending = [r for r in runs if r.id not in stored or stored[r.id] in redo]
-            report = BatchReport(
-                total=len(runs),
-                skipped=len(runs) - len(pending),
-                executor=executor.name,
-                workers=executor.workers,
-            )
             if on_start is not None:
                 on_start(len(pending), report.skipped)
             by_id = {r.id: r for r in pending}
@@ -623,17 +627,17 @@ def run_batch(
                 finally:
                     stream.close()
             report.elapsed_s = time.perf_counter() - t0
-            for r in runs:
-                s = stored.get(r.id)
-                if s is not None:
-                    report.statuses[s] = report.statuses.get(s, 0) + 1
-            return report
         finally:
             if own_store:
                 store.close()
     finally:
         if own_executor:
             executor.close()
+    for r in runs:
+        s = stored.get(r.id)
+        if s is not None:
+            report.statuses[s] = report.statuses.get(s, 0) + 1
+    return report
 
 
 # ---------------------------------------------------------------- reports
@@ -905,11 +909,15 @@ def _cmd_batch(args) -> int:
     finally:
         close()
     counts = ", ".join(f"{k} {v}" for k, v in sorted(report.statuses.items()))
-    rate = f", {report.throughput:.2f} runs/s" if report.stored else ""
+    ran = (
+        f"{report.stored} run now in {report.elapsed_s:.1f} s on {report.workers} "
+        f"{report.executor} workers, {report.throughput:.2f} runs/s"
+        if report.executor
+        else "0 run now"
+    )
     print(
-        f"batch: {report.total} runs ({report.skipped} already stored, {report.stored} run now "
-        f"in {report.elapsed_s:.1f} s on {report.workers} {report.executor} workers{rate}); "
-        f"{counts}; results in {args.db}"
+        f"batch: {report.total} runs ({report.skipped} already stored, {ran}); {counts}; "
+        f"results in {args.db}"
     )
     if plan.inapplicable:
         p, m = plan.inapplicable[0]

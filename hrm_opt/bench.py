@@ -27,6 +27,8 @@ Sections
     toppra with 18 joint DOF, 24 cable speed and acceleration constraints and the
     platform limits on the paper_cylinders traverse, 200 gridpoints (target 50 ms) and
     1000 (the 200-point duration should be within 2 %).
+``batch``
+    Batch throughput (runs/s, one worker process per run) with 1 and 2 workers.
 ``table_iii``
     The paper's Table III grid (D in 10..0.001 mm, limits 60/40/20 deg, 200 reachable
     targets per cell) for the heuristic, ``qp`` and ``nlp``: success rate, iterations
@@ -48,7 +50,9 @@ import numpy as np
 __all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
 
 ROOT = Path(__file__).resolve().parent.parent
-SECTIONS = ("kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii")
+SECTIONS = (
+    "kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii", "batch",
+)  # fmt: skip
 
 
 @dataclass
@@ -303,6 +307,29 @@ def bench_timing(repeats: int) -> list[Measurement]:
     return out
 
 
+def bench_batch(repeats: int) -> list[Measurement]:
+    """Batch throughput (runs/s) with 1 and 2 workers: geometric on a cylinders family."""
+    import tempfile
+
+    from hrm_opt.batch import BatchOptions, collect_problems, plan_batch, run_batch
+
+    n = 6 if repeats <= 3 else 20
+    problems = collect_problems([f"family:cylinders?n={n}&gap=1.1..1.6&seed=0"])
+    plan = plan_batch(problems, ["geometric"], seeds=[0])
+    out = []
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run_batch(plan.runs, f"{tmp}/b.sqlite", BatchOptions(workers=workers))
+            wall = time.perf_counter() - t0
+        out.append(
+            _stats("batch", f"batch of {len(plan.runs)} geometric runs, {workers} worker(s)",
+                   [wall / len(plan.runs)], None, runs_per_s=len(plan.runs) / wall)
+        )  # fmt: skip
+    out[1].extra["speedup"] = out[1].extra["runs_per_s"] / out[0].extra["runs_per_s"]
+    return out
+
+
 #: the paper's Table III (iterations of its heuristic), for the comparison column
 PAPER_TABLE_III = {
     (1e-2, 60): 2, (1e-3, 60): 5, (1e-4, 60): 7, (1e-5, 60): 9, (1e-6, 60): 12,
@@ -344,6 +371,7 @@ _RUNNERS = {
     "scan": bench_scan,
     "timing": bench_timing,
     "table_iii": bench_table_iii,
+    "batch": bench_batch,
 }
 
 

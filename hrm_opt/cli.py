@@ -13,6 +13,7 @@ import math
 import sys
 from collections.abc import Callable
 
+from hrm_opt import batch as _batch
 from hrm_opt._version import __version__
 from hrm_opt.exceptions import BadInputError
 
@@ -355,7 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: Functions ``register(subparsers)`` adding further subcommands.
-_REGISTRY: list[Callable] = []
+_REGISTRY: list[Callable] = [_batch.register]
 
 
 def main(argv: list[str] | None = None) -> int:
