@@ -353,6 +353,8 @@ class Problem:
         The file it was read from (or ``"<string>"``).
     text : str
         The file's content (for hashing and provenance).
+    files : dict
+        SHA-256 of every referenced file's content: ``"urdf"`` and ``"mesh:<obstacle>"``.
     """
 
     name: str
@@ -367,11 +369,17 @@ class Problem:
     base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     base_yaw: float = 0.0
     description: str = ""
+    files: dict = field(default_factory=dict)
 
     @property
     def content_hash(self) -> str:
-        """SHA-256 of the problem text and referenced files' names (stable id)."""
-        return hashlib.sha256(self.text.encode()).hexdigest()
+        """SHA-256 of the problem text and the contents of every file it references
+        (URDF, meshes; :attr:`files`), so editing a mesh changes the id while moving the
+        repository does not."""
+        h = hashlib.sha256(self.text.encode())
+        for name in sorted(self.files):
+            h.update(f"\n{name}:{self.files[name]}".encode())
+        return h.hexdigest()
 
     @property
     def heading(self) -> np.ndarray:
@@ -589,6 +597,10 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         except BadInputError as exc:
             raise BadInputError(exc.reason, source=source, field=f"drive.{exc.field}") from None
     top.check_unknown()
+    referenced = [("urdf", urdf)] + [
+        (f"mesh:{o.name}", Path(o.source)) for o in scene.obstacles if getattr(o, "source", None)
+    ]
+    files = {key: hashlib.sha256(p.read_bytes()).hexdigest() for key, p in referenced}
     return Problem(
         name=name,
         robot=robot,
@@ -602,6 +614,7 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         base_position=base_position,
         base_yaw=base_yaw,
         description=description,
+        files=files,
     )
 
 

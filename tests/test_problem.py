@@ -151,3 +151,26 @@ def test_readme_example_parses():
     example = text[start : text.index("```", start)]
     p = parse_problem(example, "README example", base_dir=Path(ROOT / "problems"))
     assert len(p.scene) >= 1
+
+
+def test_content_hash_covers_referenced_files(tmp_path):
+    """Editing a mesh (or the URDF) a problem uses changes its id; moving it does not."""
+    import shutil
+
+    from hrm_opt.problem import load_problem
+
+    src = ROOT / "problems"
+    for sub in ("a", "b"):
+        d = tmp_path / sub
+        (d / "meshes").mkdir(parents=True)
+        shutil.copy(src / "blade_row.toml", d / "blade_row.toml")
+        for f in (src / "meshes").glob("blade_row_*.stl"):
+            shutil.copy(f, d / "meshes" / f.name)
+    h_a = load_problem(tmp_path / "a" / "blade_row.toml").content_hash
+    h_b = load_problem(tmp_path / "b" / "blade_row.toml").content_hash
+    assert h_a == h_b  # same content, different folder
+    mesh = tmp_path / "b" / "meshes" / "blade_row_2.stl"
+    data = bytearray(mesh.read_bytes())  # binary STL: nudge one vertex coordinate's last byte
+    data[96] ^= 0x01
+    mesh.write_bytes(bytes(data))
+    assert load_problem(tmp_path / "b" / "blade_row.toml").content_hash != h_a
