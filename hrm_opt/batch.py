@@ -98,7 +98,8 @@ def run_id(
     Parameters
     ----------
     problem_hash : str
-        :attr:`Problem.content_hash` (SHA-256 of the TOML text and of the URDF and meshes it references).
+        :attr:`Problem.content_hash` (SHA-256 of the TOML text and of the URDF and
+        meshes it references).
     method : str
     options : dict
         The options the batch sets (hashed as sorted, compact JSON).
