@@ -22,6 +22,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from hrm_opt.ik import IkOptions
 from hrm_opt.methods.base import parse_options
 from hrm_opt.result import Result, Status
 
@@ -31,8 +32,8 @@ SCAN_METHODS = ("heuristic", "nlp", "qp")
 
 
 @dataclass(frozen=True)
-class ScanOptions:
-    """Options of the scan methods (the :class:`hrm_opt.ik.IkOptions` fields and these).
+class ScanOptions(IkOptions):
+    """Options of the scan methods: those of :class:`hrm_opt.ik.IkOptions` and these.
 
     Attributes
     ----------
@@ -42,31 +43,15 @@ class ScanOptions:
         Iteration cap of the heuristic. Default 500.
     collision_check : bool
         Assess each heuristic update with the 3DSE (default True).
-    margin, link_samples, mesh_reach, w_confined, position_tolerance, axis_tolerance,
-    max_iterations, outer_iterations, qp_solver, damper_gain, step_limit
-        See :class:`hrm_opt.ik.IkOptions`.
     """
 
     tolerance: float = 1e-5
     heuristic_iterations: int = 500
     collision_check: bool = True
-    margin: float = 0.003
-    link_samples: int = 5
-    mesh_reach: float = 0.15
-    w_confined: float = 100.0
-    position_tolerance: float = 1e-4
-    axis_tolerance: float = 0.01
-    max_iterations: int = 200
-    outer_iterations: int = 3
-    qp_solver: str = "osqp"
-    damper_gain: float = 0.5
-    step_limit: float = 0.2
 
-    def ik_options(self):
-        from hrm_opt.ik import IkOptions
-
-        names = {f.name for f in fields(IkOptions)}
-        return IkOptions(**{k: getattr(self, k) for k in names})
+    def ik_options(self) -> IkOptions:
+        """The :class:`IkOptions` part (for ``nlp`` and ``qp``)."""
+        return IkOptions(**{f.name: getattr(self, f.name) for f in fields(IkOptions)})
 
 
 def joint_motion(problem, initial, qs) -> dict:
