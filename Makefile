@@ -29,7 +29,7 @@ format: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/hrm-opt model info models/urdf/hrm16.urdf
-	$(PY) -m hrm_opt.demo --out out
+	$(PY) -m hrm_opt.apps.demo --out out
 
 clean:
 	rm -rf $(VENV) out .pytest_cache build *.egg-info

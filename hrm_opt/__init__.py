@@ -1,50 +1,82 @@
 """hrm_opt: collision-free motions for hyper-redundant manipulators in confined space.
 
-The public API is the small set of names below; everything else stays in its module.
-Heavy optional dependencies (meshcat, OMPL, Dask, matplotlib) are imported only where
-they are used.
+The public API is the small set of names below; everything else stays in its
+subpackage. The names are resolved on first use (PEP 562), so ``import hrm_opt`` loads
+nothing heavy and importing one layer (say :mod:`hrm_opt.certify`) does not drag in the
+others.
+
+Layers, lowest first (a layer imports only the layers below it; a test enforces it):
+
+``robot``
+    the HRM from its URDF (Pinocchio), kinematics three ways, the cable drive, the URDF
+    generator;
+``geometry``
+    the exact 3DSE of a corner, obstacles and scenes with coal, follow-the-leader
+    tracking;
+``problem``
+    problem files and their validation, shipped problems (package data), generated
+    families, blades, scan paths;
+``constraints``
+    every constraint of the path and IK problems, each defined once in CasADi;
+``certify``
+    the independent certifier (its own scene objects; imports no geometry, constraints
+    or methods);
+``timing``
+    time parametrisation with toppra;
+``methods``
+    the method registry, reference paths, warm starts, the traverse and scan methods;
+``apps``
+    command line, batch runs, viewer, benchmarks, demo, comparisons (the only layer
+    that prints or plots).
 """
 
+from __future__ import annotations
+
+import importlib
 import logging
 
 from hrm_opt._version import __version__
-from hrm_opt.cable import CableDrive, CableModel
-from hrm_opt.certifier import Certificate, certify_path
-from hrm_opt.compare import compare, summarize
-from hrm_opt.envelope import SafetyEnvelope
-from hrm_opt.exceptions import BadInputError, HrmOptError, SolverError, UnsupportedModelError
-from hrm_opt.families import family_problems
-from hrm_opt.kinematics import CasadiKinematics, POEKinematics
-from hrm_opt.methods import available_methods, solve
-from hrm_opt.problem import Problem, load_problem, parse_problem
-from hrm_opt.result import Result, Status
-from hrm_opt.robot import HRM, JointLimitError
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
-__all__ = [
-    "__version__",
-    "HRM",
-    "JointLimitError",
-    "POEKinematics",
-    "CasadiKinematics",
-    "CableDrive",
-    "CableModel",
-    "HrmOptError",
-    "BadInputError",
-    "UnsupportedModelError",
-    "SolverError",
-    "SafetyEnvelope",
-    "Problem",
-    "load_problem",
-    "parse_problem",
-    "Result",
-    "Status",
-    "Certificate",
-    "certify_path",
-    "available_methods",
-    "solve",
-    "compare",
-    "summarize",
-    "family_problems",
-]
+#: public name -> module that defines it
+_API = {
+    "HRM": "hrm_opt.robot.model",
+    "JointLimitError": "hrm_opt.robot.model",
+    "POEKinematics": "hrm_opt.robot.kinematics",
+    "CasadiKinematics": "hrm_opt.robot.kinematics",
+    "CableDrive": "hrm_opt.robot.cable",
+    "CableModel": "hrm_opt.robot.cable",
+    "HrmOptError": "hrm_opt.exceptions",
+    "BadInputError": "hrm_opt.exceptions",
+    "UnsupportedModelError": "hrm_opt.exceptions",
+    "SolverError": "hrm_opt.exceptions",
+    "SafetyEnvelope": "hrm_opt.geometry.envelope",
+    "Problem": "hrm_opt.problem.problem",
+    "load_problem": "hrm_opt.problem.problem",
+    "parse_problem": "hrm_opt.problem.problem",
+    "family_problems": "hrm_opt.problem.families",
+    "Result": "hrm_opt.result",
+    "Status": "hrm_opt.result",
+    "Certificate": "hrm_opt.certify.certifier",
+    "certify_path": "hrm_opt.certify.certifier",
+    "available_methods": "hrm_opt.methods",
+    "solve": "hrm_opt.methods",
+    "compare": "hrm_opt.apps.compare",
+    "summarize": "hrm_opt.apps.compare",
+}
+
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hrm_opt' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -65,7 +65,7 @@ class Result:
     nodes : (k+1, 3) array or None
         The planned node path ``T_0 .. T_k`` [m] (traverses).
     goal_fraction : float
-        Where on the last link the tip stops (see :class:`~hrm_opt.tracking.NodePath`).
+        Where on the last link the tip stops (see :class:`~hrm_opt.geometry.tracking.NodePath`).
     d : (M,) array or None
         Base travels of the samples [m] (traverses) or sample indices (scans).
     q : (M, nq) array or None

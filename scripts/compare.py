@@ -17,9 +17,9 @@ import sys
 import time
 from pathlib import Path
 
-from hrm_opt.compare import compare, format_table, paired, summarize
-from hrm_opt.families import family_problems
-from hrm_opt.problem import load_problem
+from hrm_opt.apps.compare import compare, format_table, paired, summarize
+from hrm_opt.problem.families import family_problems
+from hrm_opt.problem.problem import load_problem
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -52,9 +52,12 @@ def run_all(only=None) -> dict:
                 "wall_s": time.perf_counter() - t0,
             }
             out[key] = entry
-            print(f"{key:40s} {entry['status']:10s} len {entry['path_length_m']} "
-                  f"clear {entry['min_clearance_m']} it {entry['iterations']} "
-                  f"{entry['wall_s']:.1f} s", flush=True)
+            print(
+                f"{key:40s} {entry['status']:10s} len {entry['path_length_m']} "
+                f"clear {entry['min_clearance_m']} it {entry['iterations']} "
+                f"{entry['wall_s']:.1f} s",
+                flush=True,
+            )
     return out
 
 

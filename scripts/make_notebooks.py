@@ -48,7 +48,7 @@ NOTEBOOKS = {
         (
             "code",
             """\
-from hrm_opt.envelope import SafetyEnvelope, deviation_hausdorff, envelope_curve, summarize
+from hrm_opt.geometry.envelope import SafetyEnvelope, deviation_hausdorff, envelope_curve, summarize
 alphas = np.radians(np.linspace(0, 90, 46))
 LH = [1e3 * deviation_hausdorff(a, 0.100) for a in alphas]
 lengths = np.array([0.08, 0.10, 0.12, 0.14])
@@ -102,8 +102,8 @@ print(s)
             "code",
             """\
 from hrm_opt import load_problem, solve
-from hrm_opt.methods.pipeline import free_volume_report
-from hrm_opt.tracking import NodePath
+from hrm_opt.methods.traverse.pipeline import free_volume_report
+from hrm_opt.geometry.tracking import NodePath
 problem = load_problem("problems/paper_sine.toml")
 result = solve(problem, "geometric")
 print(result.status, result.message)
@@ -149,7 +149,7 @@ print(f"max deviation {1e3 * max(dev):.1f} mm")
             "code",
             """\
 from hrm_opt import load_problem, solve, summarize
-from hrm_opt.compare import format_table
+from hrm_opt.apps.compare import format_table
 rows = {}
 for name in ("paper_cylinders", "blade_row"):
     problem = load_problem(f"problems/{name}.toml")
@@ -179,7 +179,7 @@ fig.tight_layout(); fig.savefig(OUT / "fig11.png", dpi=100)
         (
             "code",
             """\
-from hrm_opt.viewer import view_results
+from hrm_opt.apps.viewer import view_results
 problem = load_problem("problems/paper_cylinders.toml")
 view = view_results(problem, rows["paper_cylinders"])
 size = view.save_html(OUT / "paper_cylinders.html")
@@ -200,7 +200,7 @@ view.vis.render_static()  # the meshcat scene, embedded
         (
             "code",
             """\
-from hrm_opt.ik import table_iii
+from hrm_opt.methods.scan.ik import table_iii
 for method in ("heuristic", "qp", "nlp"):
     for row in table_iii(method, n_targets=20, tolerances=(1e-2, 1e-4, 1e-6), limits_deg=(60, 20)):
         print(f"{method:<9} D = {1e3 * row['tolerance_m']:g} mm, {row['limit_deg']:.0f} deg: "
@@ -248,8 +248,8 @@ fig.tight_layout(); fig.savefig(OUT / "fig13.png", dpi=100)
         (
             "code",
             """\
-from hrm_opt import compare, family_problems, summarize
-from hrm_opt.compare import format_table, paired
+from hrm_opt.apps import compare, family_problems, summarize
+from hrm_opt.apps.compare import format_table, paired
 problems = family_problems("cylinders?n=1&gap=1.5&seed=3") + family_problems("plates?n=2&gap=1.3..1.6&seed=101")
 opts = {m: {"time_limit": 8.0} for m in ("nlp", "sqp")}
 results = compare(problems, ("inflation", "geometric", "nlp", "sqp"), options=opts)

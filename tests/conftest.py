@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from hrm_opt.robot import HRM
+from hrm_opt.robot.model import HRM
 
 # deterministic property tests: the same examples on every machine and every run
 settings.register_profile("hrm_opt", derandomize=True, deadline=None, print_blob=True)

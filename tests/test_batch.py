@@ -13,8 +13,9 @@ import time
 
 import pytest
 
-from hrm_opt import batch, cli
-from hrm_opt.batch import (
+from hrm_opt.apps import cli
+from hrm_opt.apps.batch import batch
+from hrm_opt.apps.batch.batch import (
     BatchProblem,
     Param,
     parse_params,
@@ -23,10 +24,10 @@ from hrm_opt.batch import (
     plan_batch,
     run_id,
 )
+from hrm_opt.apps.batch.store import SCHEMA_VERSION, ResultStore
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.problem import load_problem
+from hrm_opt.problem.problem import load_problem
 from hrm_opt.result import Result
-from hrm_opt.store import SCHEMA_VERSION, ResultStore
 
 from .conftest import ROOT
 
@@ -34,7 +35,8 @@ SINE = str(ROOT / "problems" / "paper_sine.toml")
 CYL2 = "family:cylinders?n=2"
 #: The CLI with the batch commands, for subprocesses (`python -c CODE ARGS`).
 CODE = (
-    "from hrm_opt import batch, cli\n"
+    "from hrm_opt.apps import cli\n"
+    "from hrm_opt.apps.batch import batch\n"
     "if batch.register not in cli._REGISTRY: cli._REGISTRY.append(batch.register)\n"
     "raise SystemExit(cli.main())\n"
 )

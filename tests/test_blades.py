@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrm_opt.blades import BladeRowSpec, blade_angles, blade_row_meshes
-from hrm_opt.scene import Mesh
+from hrm_opt.geometry.scene import Mesh
+from hrm_opt.problem.blades import BladeRowSpec, blade_angles, blade_row_meshes
 
 from .conftest import ROOT
 
@@ -34,6 +34,6 @@ def test_committed_meshes_match_the_generator():
         # STL stores float32 and de-duplicates vertices: compare as point sets
         got = np.unique(np.round(loaded.vertices, 5), axis=0)
         want = np.unique(np.round(v.astype(np.float32).astype(float), 5), axis=0)
-        assert got.shape == want.shape, "regenerate with hrm_opt.blades.write_blade_row"
+        assert got.shape == want.shape, "regenerate with hrm_opt.problem.blades.write_blade_row"
         np.testing.assert_allclose(got, want, atol=2e-5)
         assert len(loaded.faces) == len(f)

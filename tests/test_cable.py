@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hrm_opt.cable import CableDrive, CableModel, joint_cable_jacobian, joint_cable_lengths
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.robot.cable import CableDrive, CableModel, joint_cable_jacobian, joint_cable_lengths
 
 
 def _composed_lengths(robot, cables, q):

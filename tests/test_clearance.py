@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from hrm_opt.clearance import (
+from hrm_opt.geometry.envelope import SafetyEnvelope
+from hrm_opt.geometry.envelope_prisms import (
     brute_force_clearance,
     corner_clearance,
     envelope_pieces,
     path_clearance,
 )
-from hrm_opt.envelope import SafetyEnvelope
-from hrm_opt.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from hrm_opt.geometry.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
 
 L, R = 0.1285, 0.05
 

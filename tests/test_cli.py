@@ -15,7 +15,10 @@ from .conftest import DATA, ROOT, URDF_DIR
 
 def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "hrm_opt.cli", *args], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "hrm_opt.apps.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
 
 

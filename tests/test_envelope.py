@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-from hrm_opt import envelope as ev
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.geometry import envelope as ev
 
 DEG = math.pi / 180.0
 _WORST_GAP: list[float] = []
@@ -617,7 +617,7 @@ def test_smooth_clearance_margin_is_small_in_the_regular_regime():
 # ---------------------------------------------------------------------------------------
 def test_import_does_not_pull_heavy_modules():
     code = (
-        "import sys, hrm_opt.envelope; print(','.join(m for m in ('matplotlib', 'casadi', 'scipy')"
+        "import sys, hrm_opt.geometry.envelope; print(','.join(m for m in ('matplotlib', 'casadi', 'scipy')"
         " if m in sys.modules))"
     )
     root = Path(__file__).resolve().parents[1]

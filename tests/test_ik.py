@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from hrm_opt.ik import IkOptions, NlpIk, QpIk, link_points, table_iii
-from hrm_opt.problem import Problem
-from hrm_opt.robot import HRM
-from hrm_opt.scene import Scene, Sphere
-from hrm_opt.serpentine import sample_configurations
+from hrm_opt.geometry.scene import Scene, Sphere
+from hrm_opt.methods.scan.ik import IkOptions, NlpIk, QpIk, link_points, table_iii
+from hrm_opt.methods.scan.serpentine import sample_configurations
+from hrm_opt.problem.problem import Problem
+from hrm_opt.robot.model import HRM
 
 from .conftest import ROOT
 

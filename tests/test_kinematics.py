@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from hrm_opt.kinematics import POEKinematics, skew
+from hrm_opt.robot.kinematics import POEKinematics, skew
 
 
 def _configs(robot, n=200, seed=0):

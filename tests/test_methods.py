@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.geometry.tracking import discretize
 from hrm_opt.methods import available_methods, solve
 from hrm_opt.methods.base import PathPlan, finish_traverse
-from hrm_opt.problem import load_problem, parse_problem
+from hrm_opt.problem.problem import load_problem, parse_problem
 from hrm_opt.result import Result, Status
-from hrm_opt.tracking import discretize
 
 from .conftest import ROOT
 
@@ -113,7 +113,7 @@ def test_bad_options_are_rejected(cylinders):
 
 
 def test_nan_iterate_is_reported():
-    from hrm_opt.methods.nlp import finish_optimised
+    from hrm_opt.methods.traverse.nlp import finish_optimised
 
     class _Po:
         pass

@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from hrm_opt.models import DEFAULT_MODELS, HRMSpec, PlatformSpec, hrm_urdf, repo_model_path
-from hrm_opt.robot import HRM
+from hrm_opt.problem.shipped import shipped_urdf_path
+from hrm_opt.robot.model import HRM
+from hrm_opt.robot.urdf import DEFAULT_MODELS, HRMSpec, PlatformSpec, hrm_urdf
 
 from .conftest import URDF_DIR
 
@@ -17,9 +18,9 @@ from .conftest import URDF_DIR
 def test_committed_models_equal_generator_output(fname):
     committed = (URDF_DIR / fname).read_text()
     assert committed == hrm_urdf(DEFAULT_MODELS[fname]), (
-        f"models/urdf/{fname} is stale: run `python -m hrm_opt.models write models/urdf`"
+        f"models/urdf/{fname} is stale: run `python -m hrm_opt.robot.urdf write models/urdf`"
     )
-    assert repo_model_path(fname) == URDF_DIR / fname
+    assert shipped_urdf_path(fname).read_text() == committed  # the package data is that file
 
 
 def test_generator_is_deterministic():
@@ -94,7 +95,7 @@ def test_bad_specs_are_rejected():
 
 
 def test_module_cli_writes_models(tmp_path):
-    from hrm_opt.models.__main__ import main
+    from hrm_opt.robot.urdf import main
 
     assert main(["write", str(tmp_path)]) == 0
     for fname in DEFAULT_MODELS:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrm_opt.methods.geometric import CornerChecker
-from hrm_opt.pathopt import PathOptOptions, PathOptProblem
-from hrm_opt.problem import load_problem
-from hrm_opt.reference import reference_curve
-from hrm_opt.tracking import discretize
+from hrm_opt.geometry.tracking import discretize
+from hrm_opt.methods.reference import reference_curve
+from hrm_opt.methods.traverse.geometric import CornerChecker
+from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem
+from hrm_opt.problem.problem import load_problem
 
 from .conftest import ROOT
 

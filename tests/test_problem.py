@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.problem import load_problem, parse_problem
+from hrm_opt.problem.problem import load_problem, parse_problem
 
 from .conftest import ROOT
 
@@ -134,7 +134,7 @@ def test_cli_bad_problem_exit_2(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(GOOD.replace("radius = 0.04", "radius = -0.04"))
     proc = subprocess.run(
-        [sys.executable, "-m", "hrm_opt.cli", "solve", str(path), "--method", "inflation"],
+        [sys.executable, "-m", "hrm_opt.apps.cli", "solve", str(path), "--method", "inflation"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -157,7 +157,7 @@ def test_content_hash_covers_referenced_files(tmp_path):
     """Editing a mesh (or the URDF) a problem uses changes its id; moving it does not."""
     import shutil
 
-    from hrm_opt.problem import load_problem
+    from hrm_opt.problem.problem import load_problem
 
     src = ROOT / "problems"
     for sub in ("a", "b"):

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hrm_opt.exceptions import BadInputError, UnsupportedModelError
-from hrm_opt.robot import HRM, JointLimitError
+from hrm_opt.robot.model import HRM, JointLimitError
 
 from .conftest import DATA
 

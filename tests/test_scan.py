@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrm_opt.certifier import certify_scan
+from hrm_opt.certify.certifier import certify_scan
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods import available_methods, solve
-from hrm_opt.problem import load_problem, parse_problem
+from hrm_opt.problem.problem import load_problem, parse_problem
 from hrm_opt.result import Status
 
 from .conftest import ROOT

@@ -11,7 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.scanpath import (
+from hrm_opt.geometry.scene import Mesh
+from hrm_opt.problem.scanpath import (
     ScanPath,
     closest_points,
     ray_first_hits,
@@ -19,7 +20,6 @@ from hrm_opt.scanpath import (
     surround_scan,
     vertical_scan,
 )
-from hrm_opt.scene import Mesh
 
 from .conftest import ROOT
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from hrm_opt.geometry.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
 
 
 def _shapes():

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hrm_opt.serpentine import (
+from hrm_opt.methods.scan.serpentine import (
     SerpentineOptions,
     bend_angles,
     bend_limits,

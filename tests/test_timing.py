@@ -8,8 +8,8 @@ import pytest
 
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods import solve
-from hrm_opt.problem import load_problem, parse_problem
-from hrm_opt.timing import (
+from hrm_opt.problem.problem import load_problem, parse_problem
+from hrm_opt.timing.parametrize import (
     TimingOptions,
     constant_speed_duration,
     path_constraints,
@@ -137,7 +137,7 @@ def test_uncertified_results_are_not_timed(cylinders):
 
 
 def test_utilisation_plot(cylinders, timed, tmp_path):
-    from hrm_opt.timing import plot_utilisation
+    from hrm_opt.timing.parametrize import plot_utilisation
 
     p, _ = cylinders
     _, lim = path_constraints(p)

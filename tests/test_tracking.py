@@ -10,7 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.tracking import NodePath, SlidingWindow, deflection_angles, discretize, polyline_length
+from hrm_opt.geometry.tracking import (
+    NodePath,
+    SlidingWindow,
+    deflection_angles,
+    discretize,
+    polyline_length,
+)
 
 
 def _sine(start, length=0.95, amplitude=0.0833, wavelength=1.2, n=600):

@@ -8,10 +8,10 @@ import subprocess
 import numpy as np
 import pytest
 
+from hrm_opt.apps.viewer import ARM_COLOR, view_results
 from hrm_opt.methods import solve
-from hrm_opt.problem import load_problem
-from hrm_opt.timing import time_parametrize
-from hrm_opt.viewer import ARM_COLOR, view_results
+from hrm_opt.problem.problem import load_problem
+from hrm_opt.timing.parametrize import time_parametrize
 
 from .conftest import ROOT
 

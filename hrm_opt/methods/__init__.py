@@ -1,6 +1,6 @@
 """Planning methods behind one interface, and :func:`solve`.
 
-Every method takes the same :class:`~hrm_opt.problem.Problem` and returns the same
+Every method takes the same :class:`~hrm_opt.problem.problem.Problem` and returns the same
 :class:`~hrm_opt.result.Result`, certified by the independent certifier. A new method
 is one module plus one entry in :data:`TRAVERSE_METHODS`.
 """
@@ -21,31 +21,31 @@ log = logging.getLogger(__name__)
 
 
 def _inflation(problem, options, seed):
-    from hrm_opt.methods.inflation import solve_inflation
+    from hrm_opt.methods.traverse.inflation import solve_inflation
 
     return solve_inflation(problem, options, seed)
 
 
 def _geometric(problem, options, seed):
-    from hrm_opt.methods.geometric import solve_geometric
+    from hrm_opt.methods.traverse.geometric import solve_geometric
 
     return solve_geometric(problem, options, seed)
 
 
 def _nlp(problem, options, seed):
-    from hrm_opt.methods.nlp import solve_nlp
+    from hrm_opt.methods.traverse.nlp import solve_nlp
 
     return solve_nlp(problem, options, seed)
 
 
 def _pipeline(problem, options, seed):
-    from hrm_opt.methods.pipeline import solve_pipeline
+    from hrm_opt.methods.traverse.pipeline import solve_pipeline
 
     return solve_pipeline(problem, options, seed)
 
 
 def _sqp(problem, options, seed):
-    from hrm_opt.methods.sqp import solve_sqp
+    from hrm_opt.methods.traverse.sqp import solve_sqp
 
     return solve_sqp(problem, options, seed)
 
@@ -62,7 +62,7 @@ TRAVERSE_METHODS = {
 
 def available_methods(kind: str = "traverse") -> list[str]:
     """Names of the methods for a task kind (``"traverse"``, ``"scan"`` or ``"all"``)."""
-    from hrm_opt.methods.scan import SCAN_METHODS
+    from hrm_opt.methods.scan.runner import SCAN_METHODS
 
     if kind == "scan":
         return sorted(SCAN_METHODS)
@@ -108,7 +108,7 @@ def solve(problem, method: str, *, seed: int | None = None, options: dict | None
     t0 = time.perf_counter()
     try:
         if kind == "scan":
-            from hrm_opt.methods.scan import solve_scan
+            from hrm_opt.methods.scan.runner import solve_scan
 
             return solve_scan(problem, method, opts, seed)
         plan = TRAVERSE_METHODS[method](problem, opts, seed)

@@ -1,6 +1,6 @@
 """What every traverse method shares: options parsing, the plan, certification.
 
-A traverse method turns a :class:`~hrm_opt.problem.Problem` into a :class:`PathPlan`
+A traverse method turns a :class:`~hrm_opt.problem.problem.Problem` into a :class:`PathPlan`
 (node path or a failure with its reason); :func:`finish_traverse` replays the plan
 through the independent certifier and builds the :class:`~hrm_opt.result.Result`, so
 ``success`` always means "the certifier passed".
@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hrm_opt.certifier import certify_path
+from hrm_opt.certify.certifier import certify_path
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.result import Result, Status
-from hrm_opt.tracking import NodePath
 
 __all__ = ["PathPlan", "parse_options", "finish_traverse"]
 

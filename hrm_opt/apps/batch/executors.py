@@ -1,0 +1,478 @@
+"""Where batch runs execute: a fresh worker process per run, locally or on Dask.
+
+Every run is solved in its own Python process (``python -m hrm_opt.apps.batch.executors``), which
+reads the run spec as JSON on stdin and writes ``{"result": ..., "versions": ...}`` as
+JSON on stdout. A worker that segfaults, is killed, or exceeds the timeout therefore
+takes nothing else down: :func:`run_in_subprocess` turns it into a result of status
+``error`` with a message ("worker died with signal 11 (SIGSEGV)", "timed out after
+30 s") and the batch goes on.
+
+Two executors share the :class:`Executor` interface (``run(specs)`` yields one outcome
+per spec, in the order they finish):
+
+:class:`LocalExecutor`
+    A pool of ``workers`` threads on this machine, each waiting on one worker process.
+:class:`DaskExecutor`
+    ``distributed`` futures: each task launches the same worker process on the Dask
+    worker (so a crash stays contained there too), on a scheduler at an address or on a
+    ``LocalCluster`` started for the batch. Remote workers need hrm_opt installed and
+    the problems' mesh files at the same paths.
+
+A run spec is a JSON-ready dict: ``run_id``, ``problem`` (name), ``source``, ``text``
+(the problem's TOML), ``base_dir`` (folder for relative paths, or None), ``method``,
+``options`` (dict, on top of the problem's ``[methods.<method>]`` table) and ``seed``.
+An outcome is a dict: ``run_id``, ``result`` (:meth:`Result.to_dict`), ``host``,
+``versions``, ``started_at``, ``finished_at`` (ISO 8601 UTC) and ``wall_time_s``.
+
+Test hook: the environment variable :data:`FAULT_ENV`, read by the worker process only,
+is a comma-separated list of ``action:selector``; ``action`` is ``segv`` (the worker
+kills itself with SIGSEGV), ``sleep`` (it sleeps for an hour), ``exit`` (it exits with
+status 3) or ``raise`` (the solve raises); ``selector`` is a method name, ``seed=N`` or
+a prefix (at least 4 characters) of the run id.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import platform
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterable, Iterator
+from datetime import datetime, timezone
+
+from hrm_opt._version import __version__
+from hrm_opt.exceptions import BadInputError
+
+__all__ = [
+    "Executor",
+    "LocalExecutor",
+    "DaskExecutor",
+    "make_executor",
+    "run_in_subprocess",
+    "library_versions",
+    "FAULT_ENV",
+]
+
+log = logging.getLogger(__name__)
+
+#: Environment variable of the test-only fault hook (see the module docstring).
+FAULT_ENV = "HRM_OPT_BATCH_FAULT"
+#: Seconds a Dask scheduler address gets to answer.
+DASK_CONNECT_TIMEOUT_S = 6.0
+
+_WORKER_MODULE = "hrm_opt.apps.batch.executors"
+_DISTRIBUTIONS = {"numpy": "numpy", "pinocchio": "pin", "coal": "coal", "casadi": "casadi"}
+
+
+def library_versions() -> dict:
+    """Versions of hrm_opt, Python and the numerical libraries (None when missing)."""
+    from importlib import metadata
+
+    out = {"hrm_opt": __version__, "python": platform.python_version()}
+    for module, dist in _DISTRIBUTIONS.items():
+        version = None
+        try:
+            version = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            mod = sys.modules.get(module)
+            version = getattr(mod, "__version__", None)
+        out[module] = version
+    return out
+
+
+def _utc_now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+def _error_result(spec: dict, message: str) -> dict:
+    from hrm_opt.result import Result, Status
+
+    return Result(
+        problem=spec["problem"],
+        method=spec["method"],
+        status=Status.ERROR,
+        message=message,
+        seed=int(spec["seed"]),
+    ).to_dict()
+
+
+def error_outcome(spec: dict, message: str, **extra) -> dict:
+    """An outcome of status ``error`` for a run that produced no result."""
+    out = {
+        "run_id": spec["run_id"],
+        "result": _error_result(spec, message),
+        "host": socket.gethostname(),
+        "versions": library_versions(),
+        "started_at": _utc_now(),
+        "finished_at": _utc_now(),
+        "wall_time_s": float("nan"),
+    }
+    out.update(extra)
+    return out
+
+
+# ---------------------------------------------------------------- one run, one process
+_LIVE: set[subprocess.Popen] = set()
+_LIVE_LOCK = threading.Lock()
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)  # the worker leads its own session
+    except (ProcessLookupError, PermissionError):
+        pass
+    except OSError:
+        proc.kill()
+
+
+def kill_running() -> None:
+    """Kill every worker process this process started and has not reaped yet."""
+    with _LIVE_LOCK:
+        procs = list(_LIVE)
+    for proc in procs:
+        _kill(proc)
+
+
+def _tail(text: bytes, n: int = 1) -> str:
+    lines = [ln.strip() for ln in text.decode(errors="replace").splitlines() if ln.strip()]
+    return " | ".join(lines[-n:])
+
+
+def run_in_subprocess(spec: dict, timeout: float | None = None) -> dict:
+    """Solve one run spec in a fresh worker process; never raises.
+
+    Parameters
+    ----------
+    spec : dict
+        A run spec (see the module docstring).
+    timeout : float, optional
+        Wall-clock limit of the worker process, start-up included [s].
+
+    Returns
+    -------
+    dict
+        The outcome; ``result["status"] == "error"`` with a message when the worker
+        died, timed out or wrote no result.
+    """
+    started, t0 = _utc_now(), time.perf_counter()
+    host = socket.gethostname()
+
+    def done(result: dict, versions: dict | None = None) -> dict:
+        return {
+            "run_id": spec["run_id"],
+            "result": result,
+            "host": host,
+            "versions": versions or library_versions(),
+            "started_at": started,
+            "finished_at": _utc_now(),
+            "wall_time_s": time.perf_counter() - t0,
+        }
+
+    try:
+        payload = json.dumps(spec).encode()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", _WORKER_MODULE],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+        )
+    except Exception as exc:  # a run spec or a machine that cannot start a process
+        return done(_error_result(spec, f"cannot start the worker process ({exc})"))
+    with _LIVE_LOCK:
+        _LIVE.add(proc)
+    try:
+        try:
+            out, err = proc.communicate(payload, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            _kill(proc)
+            proc.communicate()
+            return done(_error_result(spec, f"timed out after {timeout:g} s"))
+        finally:
+            with _LIVE_LOCK:
+                _LIVE.discard(proc)
+        rc = proc.returncode
+        if rc < 0:
+            try:
+                name = f" ({signal.Signals(-rc).name})"
+            except ValueError:
+                name = ""
+            return done(_error_result(spec, f"worker died with signal {-rc}{name}"))
+        if rc != 0:
+            why = _tail(err)
+            return done(
+                _error_result(spec, f"worker exited with status {rc}" + (f": {why}" if why else ""))
+            )
+        try:
+            data = json.loads(out)
+            return done(data["result"], data.get("versions"))
+        except (ValueError, KeyError, TypeError):
+            why = _tail(err) or "no output"
+            return done(_error_result(spec, f"worker wrote no result ({why})"))
+    except Exception as exc:  # never let one run end the batch
+        _kill(proc)
+        return done(_error_result(spec, f"internal error of the executor: {exc!r}"))
+
+
+# ---------------------------------------------------------------- the worker process
+def _die_with_parent() -> None:
+    """Ask Linux to kill this worker when the thread that started it goes away."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _fault(spec: dict) -> None:
+    text = os.environ.get(FAULT_ENV, "")
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        action, _, sel = item.partition(":")
+        hit = sel == spec["method"] or sel == f"seed={spec['seed']}"
+        hit = hit or (len(sel) >= 4 and str(spec["run_id"]).startswith(sel))
+        if not hit:
+            continue
+        if action == "segv":
+            os.kill(os.getpid(), signal.SIGSEGV)
+            time.sleep(10)
+        elif action == "sleep":
+            time.sleep(3600)
+        elif action == "exit":
+            os._exit(3)
+        elif action == "raise":
+            raise RuntimeError(f"fault injected by {FAULT_ENV}")
+
+
+def _solve(spec: dict) -> dict:
+    from pathlib import Path
+
+    from hrm_opt.methods import solve
+    from hrm_opt.problem.problem import parse_problem
+
+    base = spec.get("base_dir")
+    problem = parse_problem(
+        spec["text"], source=spec["source"], base_dir=Path(base) if base else None
+    )
+    options = problem.method_options(spec["method"])
+    options.update(spec.get("options") or {})
+    return solve(problem, spec["method"], seed=int(spec["seed"]), options=options).to_dict()
+
+
+def worker_main() -> int:
+    """Entry point of ``python -m hrm_opt.apps.batch.executors``: one spec on stdin, one result out.
+
+    Anything the libraries print on stdout is sent to stderr, so stdout carries the
+    result JSON only. Exit status 0 whenever a result was written (also for ``error``).
+    """
+    out = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    _die_with_parent()
+    spec = json.loads(sys.stdin.read())
+    try:
+        _fault(spec)
+        result = _solve(spec)
+    except BadInputError as exc:
+        result = _error_result(spec, f"bad input: {exc}")
+    except Exception as exc:
+        result = _error_result(spec, f"internal error: {type(exc).__name__}: {exc}")
+    out.write(json.dumps({"result": result, "versions": library_versions()}, default=str))
+    out.flush()
+    return 0
+
+
+# ---------------------------------------------------------------- executors
+class Executor:
+    """Runs specs and yields their outcomes as they finish (see the module docstring).
+
+    Attributes
+    ----------
+    name : str
+        ``"local"`` or ``"dask"`` (for messages).
+    workers : int
+        Runs in flight at a time (for a remote Dask scheduler: its worker count).
+    timeout : float or None
+        Wall-clock limit per run [s].
+    """
+
+    name = "executor"
+
+    def __init__(self, workers: int = 1, timeout: float | None = None):
+        self.workers = int(workers)
+        self.timeout = timeout
+
+    def run(self, specs: Iterable[dict]) -> Iterator[dict]:  # pragma: no cover - abstract
+        """Yield one outcome per spec, in completion order; closing the iterator cancels
+        the runs not yet finished and kills their worker processes."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the executor's resources (a Dask client, a local cluster)."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class LocalExecutor(Executor):
+    """``workers`` threads on this machine, each running one worker process at a time.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes at a time (default ``os.cpu_count()``).
+    timeout : float, optional
+        Wall-clock limit per run [s].
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None, timeout: float | None = None):
+        super().__init__(workers or os.cpu_count() or 1, timeout)
+
+    def run(self, specs: Iterable[dict]) -> Iterator[dict]:
+        from concurrent.futures import ThreadPoolExecutor, as_completed
+
+        pool = ThreadPoolExecutor(self.workers, thread_name_prefix="hrm-opt-batch")
+        futures = [pool.submit(run_in_subprocess, s, self.timeout) for s in specs]
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+            kill_running()
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor(Executor):
+    """Dask ``distributed`` futures, each launching one worker process on a Dask worker.
+
+    Parameters
+    ----------
+    address : str
+        A scheduler address (``tcp://host:8786``) or ``"local"`` to start a
+        ``LocalCluster`` of ``workers`` single-threaded worker processes.
+    workers : int, optional
+        Size of the local cluster (default ``os.cpu_count()``); ignored for an address.
+    timeout : float, optional
+        Wall-clock limit per run [s], enforced on the Dask worker.
+    connect_timeout : float
+        Seconds the scheduler gets to answer [s]. Default :data:`DASK_CONNECT_TIMEOUT_S`.
+
+    Raises
+    ------
+    BadInputError
+        ``distributed`` is not installed, or the scheduler does not answer.
+    """
+
+    name = "dask"
+
+    def __init__(
+        self,
+        address: str,
+        workers: int | None = None,
+        timeout: float | None = None,
+        connect_timeout: float = DASK_CONNECT_TIMEOUT_S,
+    ):
+        try:
+            import distributed
+        except ImportError:
+            raise BadInputError(
+                "--dask needs the distributed package: pip install 'dask[distributed]'",
+                field="--dask",
+            ) from None
+        super().__init__(workers or os.cpu_count() or 1, timeout)
+        self.address = address
+        self._cluster = None
+        if address == "local":
+            try:
+                self._cluster = distributed.LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+            except Exception as exc:  # e.g. a main script without a __main__ guard
+                raise BadInputError(
+                    f"cannot start a local Dask cluster ({type(exc).__name__}: {exc}); a script "
+                    "that starts one needs an `if __name__ == '__main__':` guard",
+                    field="--dask",
+                ) from None
+            self._client = distributed.Client(self._cluster, timeout=connect_timeout)
+        else:
+            try:
+                self._client = distributed.Client(address, timeout=connect_timeout)
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise BadInputError(
+                    f"cannot reach a Dask scheduler at {address!r} ({reason})", field="--dask"
+                ) from None
+            n = len(self._client.scheduler_info().get("workers", {}))
+            self.workers = n or self.workers
+
+    def run(self, specs: Iterable[dict]) -> Iterator[dict]:
+        from distributed import as_completed
+
+        try:
+            from distributed import KilledWorker
+        except ImportError:  # pragma: no cover - older distributed
+            from distributed.scheduler import KilledWorker
+
+        specs = list(specs)
+        futures = {}
+        for s in specs:
+            fut = self._client.submit(
+                run_in_subprocess,
+                s,
+                self.timeout,
+                key=f"hrm-opt-run-{s['run_id']}",
+                pure=False,
+                retries=0,
+            )
+            futures[fut.key] = (fut, s)
+        try:
+            for fut in as_completed([f for f, _ in futures.values()]):
+                spec = futures[fut.key][1]
+                try:
+                    yield fut.result()
+                except KilledWorker as exc:
+                    yield error_outcome(spec, f"Dask worker died ({exc})")
+                except Exception as exc:
+                    yield error_outcome(spec, f"Dask task failed: {type(exc).__name__}: {exc}")
+        finally:
+            self._client.cancel([f for f, _ in futures.values()])
+
+    def close(self) -> None:
+        try:
+            self._client.close()
+        finally:
+            if self._cluster is not None:
+                self._cluster.close()
+
+
+def make_executor(
+    dask: str | None = None, workers: int | None = None, timeout: float | None = None
+) -> Executor:
+    """:class:`DaskExecutor` when ``dask`` is an address or ``"local"``, else
+    :class:`LocalExecutor`."""
+    if dask:
+        return DaskExecutor(dask, workers, timeout)
+    return LocalExecutor(workers, timeout)
+
+
+if __name__ == "__main__":
+    sys.exit(worker_main())

@@ -1,0 +1,440 @@
+"""The benchmark suite behind ``hrm-opt bench``: where the speed targets are measured.
+
+Every figure is the median over repeats with its spread (interquartile range and
+min..max), on one core, after warm-up; functions are built once and the build time is
+reported apart. Targets are the ones the issues set; a missed target is reported as
+missed, never hidden — nothing here fails a test.
+
+Sections
+--------
+``kinematics``
+    Pinocchio FK vs our POE vs the CasADi FK for one configuration of ``hrm18``.
+``envelope``
+    3DSE exact membership and signed distance of 1e5 points; the CasADi smooth form,
+    value + gradients for one corner and 100 points (target 0.2 ms).
+``clearance``
+    Whole-path 3DSE clearance with coal, 20 corners vs 50 cylinders (target 5 ms).
+``methods``
+    ``geometric`` on ``paper_cylinders`` (target 50 ms, reference planning excluded and
+    reported apart) and ``blade_row``; ``nlp`` (target 300 ms) and ``sqp`` (target
+    100 ms) on ``paper_cylinders`` warm-started from the reference with the CasADi
+    functions built once; the certifier.
+``scan``
+    The heuristic serpentine IK for one target at D = 1e-6 m and 60 deg (target
+    0.25 ms) and batched (target 20,000 solves/s); ``nlp`` and ``qp`` IK per scan point
+    on ``blade_scan_vertical``.
+``timing``
+    toppra with 18 joint DOF, 24 cable speed and acceleration constraints and the
+    platform limits on the paper_cylinders traverse, 200 gridpoints (target 50 ms) and
+    1000 (the 200-point duration should be within 2 %).
+``batch``
+    Batch throughput (runs/s, one worker process per run) with 1 and 2 workers.
+``table_iii``
+    The paper's Table III grid (D in 10..0.001 mm, limits 60/40/20 deg, 200 reachable
+    targets per cell) for the heuristic, ``qp`` and ``nlp``: success rate, iterations
+    (median, p95, and the paper's count for the heuristic), time per solve.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+__all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
+
+SECTIONS = (
+    "kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii", "batch",
+)  # fmt: skip
+
+
+@dataclass
+class Measurement:
+    """One benchmark figure.
+
+    Attributes
+    ----------
+    section, name : str
+    median_ms, q1_ms, q3_ms, min_ms, max_ms : float
+        Statistics over ``repeats`` timings [ms].
+    repeats : int
+    target_ms : float or None
+        The target the issues set, if any.
+    extra : dict
+        Further figures (build times, iteration counts, ...).
+    """
+
+    section: str
+    name: str
+    median_ms: float
+    q1_ms: float
+    q3_ms: float
+    min_ms: float
+    max_ms: float
+    repeats: int
+    target_ms: float | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def met(self) -> bool | None:
+        return None if self.target_ms is None else self.median_ms <= self.target_ms
+
+
+def _stats(section, name, times_s, target_ms=None, **extra) -> Measurement:
+    t = 1e3 * np.asarray(times_s, dtype=float)
+    q1, med, q3 = np.percentile(t, [25, 50, 75])
+    return Measurement(
+        section, name, float(med), float(q1), float(q3), float(t.min()), float(t.max()),
+        len(t), target_ms, extra,
+    )  # fmt: skip
+
+
+def _time(fn: Callable, repeats: int, number: int = 1) -> list[float]:
+    fn()  # warm-up
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        out.append((time.perf_counter() - t0) / number)
+    return out
+
+
+def bench_kinematics(repeats: int) -> list[Measurement]:
+    from hrm_opt.problem.shipped import shipped_urdf_path
+    from hrm_opt.robot.model import HRM
+
+    robot = HRM.from_urdf(shipped_urdf_path("hrm18"))
+    q = np.random.default_rng(0).uniform(-0.3, 0.3, robot.nq)
+    poe, cas = robot.poe, robot.casadi
+    runs = (
+        ("Pinocchio FK (tip pose)", lambda: robot.tip_pose(q)),
+        ("POE FK (tip pose, numpy)", lambda: poe.fk(q)),
+        ("CasADi FK (tip pose, VM)", lambda: cas.tip(q)),
+    )
+    return [_stats("kinematics", name, _time(fn, repeats, 200)) for name, fn in runs]
+
+
+def bench_envelope(repeats: int) -> list[Measurement]:
+    import casadi as ca
+
+    from hrm_opt.geometry import envelope as ev
+
+    rng = np.random.default_rng(0)
+    L, r, a = 0.1285, 0.05, math.radians(60.0)
+    nodes = np.array([[-L, 0, 0], [0.0, 0, 0], [L * math.cos(a), L * math.sin(a), 0.0]])
+    env = ev.SafetyEnvelope.from_nodes(*nodes, L, r)
+    pts = rng.uniform([-L - r, -r, -r], [L + r, L + r, r], (100_000, 3))
+    t_in = _time(lambda: env.contains(pts), repeats)
+    t_sd = _time(lambda: env.signed_distance(pts), repeats)
+    out = [
+        _stats("envelope", "contains, 1e5 points", t_in, 20.0),
+        _stats("envelope", "signed_distance, 1e5 points", t_sd),
+    ]
+    P = rng.uniform([-0.2, -0.08, -0.08], [0.15, 0.2, 0.08], (100, 3)).T.copy()
+    args = [ca.DM(v) for v in (nodes[0], nodes[1], nodes[2], P)]
+    t0 = time.perf_counter()
+    F = ev.clearance_function(L, r, 100)
+    build = time.perf_counter() - t0
+    out.append(
+        _stats("envelope", "CasADi smooth value+grad, 1 corner x 100 pts (VM)",
+               _time(lambda: F(*args), repeats, 20), 0.2, build_s=build)
+    )  # fmt: skip
+    try:
+        t0 = time.perf_counter()
+        Fj = ev.clearance_function(L, r, 100, jit=True)
+        Fj(*args)
+        build = time.perf_counter() - t0
+        out.append(
+            _stats("envelope", "CasADi smooth value+grad, 1 corner x 100 pts (JIT)",
+                   _time(lambda: Fj(*args), repeats, 50), 0.2, build_s=build)
+        )  # fmt: skip
+    except Exception as exc:  # no compiler: say so
+        out.append(_stats("envelope", f"JIT unavailable ({type(exc).__name__})", [math.nan]))
+    return out
+
+
+def bench_clearance(repeats: int) -> list[Measurement]:
+    from hrm_opt.geometry.envelope_prisms import path_clearance
+    from hrm_opt.geometry.scene import Cylinder, Scene
+
+    rng = np.random.default_rng(1)
+    L, r = 0.1285, 0.05
+    # a 20-corner path with bends of up to 20 deg, and 50 posts around (not on) it
+    nodes = [np.zeros(3)]
+    d = np.array([1.0, 0.0, 0.0])
+    for _ in range(21):
+        nodes.append(nodes[-1] + L * d)
+        ang = rng.uniform(-0.35, 0.35, 2)
+        d = d + np.array([0.0, math.sin(ang[0]), math.sin(ang[1])])
+        d /= np.linalg.norm(d)
+    nodes = np.array(nodes)
+    obstacles = []
+    while len(obstacles) < 50:
+        c = nodes[rng.integers(len(nodes))] + rng.uniform(-0.5, 0.5, 3)
+        if np.min(np.linalg.norm(nodes - c, axis=1)) > 0.12:
+            obstacles.append(Cylinder.make(f"c{len(obstacles)}", c, [0, 0, 1], 0.04, 0.3))
+    scene = Scene(obstacles)
+    path_clearance(nodes, L, r, scene)
+    times = _time(lambda: path_clearance(nodes, L, r, scene), repeats)
+    return [_stats("clearance", "path clearance, 20 corners x 50 cylinders (coal)", times, 5.0)]
+
+
+def bench_methods(repeats: int) -> list[Measurement]:
+    from hrm_opt.certify.certifier import certify_path
+    from hrm_opt.methods.traverse.geometric import solve_geometric
+    from hrm_opt.methods.traverse.nlp import NlpOptions, solve_nlp
+    from hrm_opt.methods.traverse.sqp import SqpOptions, solve_sqp
+    from hrm_opt.problem.problem import load_problem
+
+    out = []
+    cyl = load_problem("paper_cylinders")
+    blade = load_problem("blade_row")
+    for prob, target in ((cyl, 50.0), (blade, None)):
+        plans = []
+
+        def run(prob=prob, plans=plans):
+            plans.append(solve_geometric(prob, None, 0))
+
+        times = _time(run, repeats)
+        ref = [p.timings.get("reference_s", math.nan) for p in plans]
+        out.append(
+            _stats("methods", f"geometric on {prob.name} (excl. reference)",
+                   [p.solve_time_s for p in plans[1:]] or times, target,
+                   reference_planning_ms=1e3 * float(np.median(ref)), status=plans[-1].status.value)
+        )  # fmt: skip
+    for name, fn, opts, target in (
+        ("nlp", solve_nlp, NlpOptions(warm_start="reference"), 300.0),
+        ("sqp", solve_sqp, SqpOptions(warm_start="reference"), 100.0),
+    ):
+        t0 = time.perf_counter()
+        first = fn(cyl, opts, 0)  # builds and caches the CasADi functions
+        build = first.timings.get("build_s", math.nan)
+        plans = [fn(cyl, opts, 0) for _ in range(repeats)]
+        iters = [p.stats.get("iterations", p.stats.get("qp_count", 0)) for p in plans]
+        out.append(
+            _stats("methods", f"{name} on paper_cylinders (warm from reference, built once)",
+                   [p.solve_time_s for p in plans], target, build_s=build,
+                   first_call_s=time.perf_counter() - t0, status=plans[-1].status.value,
+                   iterations=int(np.median(iters)) if iters else 0)
+        )  # fmt: skip
+    plan = solve_geometric(cyl, None, 0)
+    if plan.path is not None:
+        times = _time(lambda: certify_path(cyl, plan.path), max(3, repeats // 2))
+        out.append(_stats("methods", "certifier on paper_cylinders (geometric path)", times))
+    return out
+
+
+def bench_scan(repeats: int) -> list[Measurement]:
+    from hrm_opt.methods.scan.serpentine import (
+        SerpentineOptions,
+        sample_configurations,
+        serpentine_ik,
+        serpentine_ik_batch,
+    )
+    from hrm_opt.problem.problem import load_problem
+
+    L, n = 0.1285, 8
+    lim = np.full(n, math.radians(60.0))
+    chains = sample_configurations(max(200, 20 * repeats), lim, L, n_links=n, rng=0)
+    targets = chains[:, -1]
+    straight = np.column_stack([L * np.arange(n + 1), np.zeros(n + 1), np.zeros(n + 1)])
+    opts = SerpentineOptions(tolerance=1e-6)
+    times, iters = [], []
+    for t in targets:
+        t0 = time.perf_counter()
+        r = serpentine_ik(straight, t, L, lim, options=opts)
+        times.append(time.perf_counter() - t0)
+        iters.append(r.iterations)
+    out = [
+        _stats("scan", "heuristic IK, one target, D = 1e-6 m, 60 deg", times, 0.25,
+               iterations_median=float(np.median(iters)))
+    ]  # fmt: skip
+    B = 2000
+    big = sample_configurations(B, lim, L, n_links=n, rng=1)[:, -1]
+    bt = _time(
+        lambda: serpentine_ik_batch(straight, big, L, lim, options=opts), max(3, repeats // 3)
+    )
+    out.append(
+        _stats("scan", f"heuristic IK, batch of {B} (per solve)", np.array(bt) / B,
+               1e3 / 20000, solves_per_s=float(B / np.median(bt)))
+    )  # fmt: skip
+    from hrm_opt.methods.scan.runner import ScanOptions, _solver
+
+    prob = load_problem("blade_scan_vertical")
+    path = prob.task.path
+    for method in ("nlp", "qp"):
+        solver, _ = _solver(prob, method, ScanOptions())
+        ts, q = [], prob.task.initial
+        for k in range(len(path)):
+            r = solver.solve(path.positions[k], path.axes[k], q)
+            ts.append(r.time_s)
+            q = r.q if r.converged else q
+        out.append(_stats("scan", f"{method} IK per scan point, blade_scan_vertical", ts))
+    return out
+
+
+def bench_timing(repeats: int) -> list[Measurement]:
+    """toppra on the paper_cylinders traverse (geometric result): 18 DOF + 24 cables."""
+    from hrm_opt.methods import solve
+    from hrm_opt.problem.problem import load_problem
+    from hrm_opt.timing.parametrize import TimingOptions, time_parametrize
+
+    prob = load_problem("paper_cylinders")
+    res = solve(prob, "geometric")
+    out = []
+    runs = {}
+    for grid in (200, 1000):
+        trs = [time_parametrize(prob, res, TimingOptions(gridpoints=grid, recertify=False))
+               for _ in range(max(3, repeats // 2))]  # fmt: skip
+        runs[grid] = trs[-1]
+        out.append(
+            _stats("timing", f"toppra, {grid} gridpoints (paper_cylinders)",
+                   [t.stats["toppra_s"] for t in trs], 50.0 if grid == 200 else None,
+                   duration_s=trs[-1].stats["toppra_duration_s"],
+                   exported_duration_s=trs[-1].duration,
+                   peak_utilisation=max(trs[-1].utilisation.values()))
+        )  # fmt: skip
+    d200 = runs[200].stats["toppra_duration_s"]
+    d1000 = runs[1000].stats["toppra_duration_s"]
+    out[0].extra["duration_vs_1000_pct"] = 100.0 * (d200 - d1000) / d1000
+    return out
+
+
+def bench_batch(repeats: int) -> list[Measurement]:
+    """Batch throughput (runs/s) with 1 and 2 workers: geometric on a cylinders family."""
+    import tempfile
+
+    from hrm_opt.apps.batch.batch import BatchOptions, collect_problems, plan_batch, run_batch
+
+    n = 6 if repeats <= 3 else 20
+    problems = collect_problems([f"family:cylinders?n={n}&gap=1.1..1.6&seed=0"])
+    plan = plan_batch(problems, ["geometric"], seeds=[0])
+    out = []
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run_batch(plan.runs, f"{tmp}/b.sqlite", BatchOptions(workers=workers))
+            wall = time.perf_counter() - t0
+        out.append(
+            _stats("batch", f"batch of {len(plan.runs)} geometric runs, {workers} worker(s)",
+                   [wall / len(plan.runs)], None, runs_per_s=len(plan.runs) / wall)
+        )  # fmt: skip
+    out[1].extra["speedup"] = out[1].extra["runs_per_s"] / out[0].extra["runs_per_s"]
+    return out
+
+
+#: the paper's Table III (iterations of its heuristic), for the comparison column
+PAPER_TABLE_III = {
+    (1e-2, 60): 2, (1e-3, 60): 5, (1e-4, 60): 7, (1e-5, 60): 9, (1e-6, 60): 12,
+    (1e-2, 40): 3, (1e-3, 40): 5, (1e-4, 40): 8, (1e-5, 40): 10, (1e-6, 40): 13,
+    (1e-2, 20): 5, (1e-3, 20): 8, (1e-4, 20): 12, (1e-5, 20): 16, (1e-6, 20): 20,
+}  # fmt: skip
+
+
+def bench_table_iii(repeats: int) -> list[Measurement]:
+    """Table III for the heuristic, ``qp`` and ``nlp``: 200 targets per cell (20 quick)."""
+    from hrm_opt.methods.scan.ik import table_iii
+
+    n = 200 if repeats > 3 else 20
+    out = []
+    for method in ("heuristic", "qp", "nlp"):
+        for row in table_iii(method, n_targets=n):
+            tol, lim = row["tolerance_m"], row["limit_deg"]
+            extra = {
+                "success": row["success_rate"],
+                "iterations_median": row["iterations_median"],
+                "iterations_p95": row["iterations_p95"],
+                "time_p95_ms": row["time_p95_ms"],
+            }
+            if method == "heuristic":
+                extra["paper_iterations"] = PAPER_TABLE_III.get((tol, int(lim)), math.nan)
+            nan = math.nan
+            out.append(
+                Measurement("table_iii", f"{method}, D = {tol * 1e3:g} mm, limit {lim:g} deg",
+                            row["time_median_ms"], nan, nan, nan, nan, n, None, extra)
+            )  # fmt: skip
+    return out
+
+
+_RUNNERS = {
+    "kinematics": bench_kinematics,
+    "envelope": bench_envelope,
+    "clearance": bench_clearance,
+    "methods": bench_methods,
+    "scan": bench_scan,
+    "timing": bench_timing,
+    "table_iii": bench_table_iii,
+    "batch": bench_batch,
+}
+
+
+def run_benchmarks(sections=SECTIONS, quick: bool = False, progress=None) -> dict:
+    """Run the benchmark sections; returns ``{"machine": ..., "measurements": [...]}``.
+
+    Parameters
+    ----------
+    sections : iterable of str
+        Subset of :data:`SECTIONS`.
+    quick : bool
+        Fewer repeats (3 instead of 11), for a smoke run.
+    progress : callable, optional
+        Called with each section name before it runs.
+    """
+    import casadi
+    import coal
+    import pinocchio
+
+    repeats = 3 if quick else 11
+    machine = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "numpy": np.__version__,
+        "pinocchio": pinocchio.__version__,
+        "coal": getattr(coal, "__version__", "?"),
+        "casadi": casadi.__version__,
+        "repeats": repeats,
+    }
+    ms = []
+    for s in sections:
+        if progress is not None:
+            progress(s)
+        ms.extend(_RUNNERS[s](repeats))
+    return {"machine": machine, "measurements": [asdict(m) | {"met": m.met} for m in ms]}
+
+
+def format_report(report: dict) -> str:
+    """The benchmark report as a text table (median, IQR, min..max, target)."""
+    m = report["machine"]
+    lines = [
+        f"python {m['python']} on {m['machine']} ({m['cpus']} cpus), numpy {m['numpy']}, "
+        f"pinocchio {m['pinocchio']}, coal {m['coal']}, casadi {m['casadi']}; "
+        f"{m['repeats']} repeats",
+        f"{'benchmark':<62} {'median':>9} {'IQR':>17} {'min..max':>19}  target",
+    ]
+    section = None
+    for r in report["measurements"]:
+        if r["section"] != section:
+            section = r["section"]
+            lines.append(f"[{section}]")
+        tgt = ""
+        if r["target_ms"] is not None:
+            tgt = f"{r['target_ms']:g} ms {'met' if r['met'] else 'MISSED'}"
+        lines.append(
+            f"  {r['name']:<60} {r['median_ms']:>7.3f}ms "
+            f"{r['q1_ms']:>7.3f}..{r['q3_ms']:<7.3f}ms "
+            f"{r['min_ms']:>8.3f}..{r['max_ms']:<8.3f}ms  {tgt}"
+        )
+        extra = {k: v for k, v in r["extra"].items()}
+        if extra:
+            parts = [
+                f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in extra.items()
+            ]
+            lines.append("      " + ", ".join(parts))
+    return "\n".join(lines)

@@ -1,0 +1,384 @@
+"""The ``hrm-opt`` command line.
+
+Exit status: 0 success, 1 a solve (or check) that did not succeed, 2 bad input.
+User mistakes print one line on stderr and never a traceback. Library code does
+not print; this module decides what the user sees.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+
+from hrm_opt._version import __version__
+from hrm_opt.apps.batch import batch as _batch
+from hrm_opt.exceptions import BadInputError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+def _finite(kind: str, positive: bool = False, nonneg: bool = False) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{kind} must be a number, got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"{kind} must be finite, got {text!r}")
+        if positive and value <= 0:
+            raise argparse.ArgumentTypeError(f"{kind} must be positive, got {text!r}")
+        if nonneg and value < 0:
+            raise argparse.ArgumentTypeError(f"{kind} must not be negative, got {text!r}")
+        return value
+
+    parse.__name__ = kind
+    return parse
+
+
+# ---------------------------------------------------------------- model info
+def _cmd_model_info(args) -> int:
+    from hrm_opt.robot.model import HRM
+
+    robot = HRM.from_urdf(args.urdf)
+    info = robot.info()
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return EXIT_OK
+    print(f"model        {info['name']}  ({info['source']})")
+    n_uj = info["universal_joints"]
+    platform = f" (2 platform + 2 x {n_uj} arm)" if info["platform"] else ""
+    print(f"DOF          {info['dof']}{platform}")
+    print(f"univ. joints {info['universal_joints']}")
+    ll = info["link_length_m"]
+    ll_text = f"{ll * 1000:.2f} mm" if isinstance(ll, float) else ", ".join(f"{x:.4f}" for x in ll)
+    print(f"link length  {ll_text}")
+    print(f"link radius  {info['link_radius_m'] * 1000:.2f} mm")
+    print(f"arm length   {info['arm_length_m'] * 1000:.2f} mm")
+    bends = sorted(set(info["max_bend_deg"]))
+    print(f"max bend     {', '.join(f'{b:.1f}' for b in bends)} deg")
+    print("joint limits")
+    for name, (lo, hi) in info["joint_limits"].items():
+        if name.startswith("base_travel"):
+            print(f"  {name:<12} [{lo:+.3f}, {hi:+.3f}] m")
+        else:
+            print(f"  {name:<12} [{math.degrees(lo):+.1f}, {math.degrees(hi):+.1f}] deg")
+    tip = info["tip_at_zero_m"]
+    print(f"tip at q=0   ({tip[0]:.4f}, {tip[1]:.4f}, {tip[2]:.4f}) m")
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- solve
+def _cmd_solve(args) -> int:
+    from hrm_opt.methods import solve
+    from hrm_opt.problem.problem import load_problem
+
+    problem = load_problem(args.problem)
+    options = problem.method_options(args.method)
+    if args.qp_solver:
+        if args.method != "sqp":
+            raise BadInputError("only the sqp method takes a QP solver", field="--qp-solver")
+        options["qp_solver"] = args.qp_solver
+    if args.timing is False and (args.csv or args.npz or args.rate is not None):
+        raise BadInputError("--csv, --npz and --rate need --timing", field="--timing")
+    if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
+        raise BadInputError(f"must be a positive number of Hz, got {args.rate}", field="--rate")
+    result = solve(problem, args.method, seed=args.seed, options=options)
+    timed = None
+    if args.timing and result.success:
+        from hrm_opt.timing.parametrize import TimingOptions, time_parametrize
+
+        timed = time_parametrize(problem, result, TimingOptions(rate=args.rate or 100.0))
+        result.timing = timed.summary()
+    cert = result.certificate or {}
+    print(f"problem      {problem.name}  ({problem.source})")
+    print(f"method       {result.method}  (seed {result.seed})")
+    print(f"status       {result.status.value}")
+    print(f"message      {result.message}")
+    if result.nodes is not None:
+        print(f"path length  {_mm(result.path_length_m)}  ({len(result.nodes) - 1} links)")
+    if cert:
+        where = (
+            f"  ({cert.get('clearance_link')} vs {cert.get('clearance_obstacle')} at "
+            f"d_B = {cert.get('clearance_at'):.3f} m)"
+            if cert.get("clearance_link")
+            else ""
+        )
+        print(f"clearance    {_mm(result.min_clearance_m)}{where}")
+        print(
+            f"max bend     {result.max_bend_deg:.2f} deg (limit {cert.get('bend_limit_deg'):.1f})"
+        )
+        print(f"tip error    {_mm(cert.get('tip_error_m'))}")
+        print(f"deviation    {_mm(cert.get('deviation_m'))}")
+    times = ", ".join(
+        f"{k} {v * 1000:.1f} ms"
+        for k, v in result.timings.items()
+        if isinstance(v, int | float) and k != "solve_s"
+    )
+    print(f"solve time   {result.solve_time_s * 1000:.1f} ms  ({times})")
+    if timed is not None:
+        print(f"timing       {timed.message if timed.ok else 'failed: ' + timed.message}")
+        if timed.ok:
+            peaks = ", ".join(f"{k} {v:.3f}" for k, v in timed.utilisation.items())
+            print(f"peak use     {peaks}")
+            if args.csv:
+                timed.save_csv(args.csv, problem.robot)
+                print(f"csv          {args.csv}")
+            if args.npz:
+                timed.save_npz(args.npz)
+                print(f"npz          {args.npz}")
+    if args.json:
+        result.save(args.json)
+        print(f"result       {args.json}")
+    return EXIT_OK if result.success else EXIT_FAILED
+
+
+# ---------------------------------------------------------------- bench
+def _cmd_bench(args) -> int:
+    import json
+
+    from hrm_opt.apps.bench import SECTIONS, format_report, run_benchmarks
+
+    sections = SECTIONS if not args.only else tuple(args.only.split(","))
+    bad = [s for s in sections if s not in SECTIONS]
+    if bad:
+        raise BadInputError(
+            f"unknown section {bad[0]!r} (known: {', '.join(SECTIONS)})", field="--only"
+        )
+
+    def progress(section):
+        if not args.json_only:
+            print(f"running {section} ...", file=sys.stderr, flush=True)
+
+    report = run_benchmarks(sections, quick=args.quick, progress=progress)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=1)
+    if not args.json_only:
+        print(format_report(report))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- view
+def _cmd_view(args) -> int:
+    import time
+
+    from hrm_opt.problem.problem import load_problem
+    from hrm_opt.result import Result
+
+    problem = load_problem(args.problem)
+    results = []
+    for f in args.result or []:
+        try:
+            with open(f) as fh:
+                results.append(Result.from_dict(json.load(fh)))
+        except FileNotFoundError:
+            raise BadInputError("result file not found", source=f) from None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise BadInputError(f"not a hrm-opt JSON result ({exc})", source=f) from None
+    timed = None
+    if args.animate:
+        ok = [r for r in results if r.success]
+        if not ok:
+            raise BadInputError("needs a successful --result to animate", field="--animate")
+        from hrm_opt.timing.parametrize import time_parametrize
+
+        timed = time_parametrize(problem, ok[0])
+    from hrm_opt.apps.viewer import view_results
+
+    view = view_results(problem, results, timed=timed)
+    if args.html:
+        size = view.save_html(args.html)
+        print(f"html         {args.html}  ({size / 1024:.0f} KiB, opens without a server)")
+        return EXIT_OK
+    print(f"meshcat      {view.url}")
+    if args.no_wait:
+        return EXIT_OK
+    print("press Ctrl-C to stop the server")
+    while True:  # the server lives as long as this process
+        time.sleep(3600)
+
+
+# ---------------------------------------------------------------- envelope
+def _cmd_envelope(args) -> int:
+    from hrm_opt.geometry.envelope import ALPHA_MAX, summarize
+
+    if not (0.0 <= args.alpha_deg <= math.degrees(ALPHA_MAX)):
+        raise BadInputError(
+            f"must be in [0, {math.degrees(ALPHA_MAX):.0f}] deg, got {args.alpha_deg:g}",
+            field="--alpha-deg",
+        )
+    alpha = math.radians(args.alpha_deg)
+    s = summarize(alpha, args.link_length, args.link_radius)
+    out = {
+        "alpha_deg": args.alpha_deg,
+        "link_length_m": s.link_length,
+        "link_radius_m": s.link_radius,
+        "L_H_m": s.deviation,
+        "centreline_area_m2": s.centreline_area,
+        "area_m2": s.area,
+        "volume_m3": s.volume,
+        "pipeline_radius_m": s.pipeline_radius,
+        "pipeline_area_m2": s.pipeline_area,
+        "pipeline_volume_m3": s.pipeline_volume,
+        "pipeline_over_3dse_area": s.pipeline_area / s.area if s.area > 0 else None,
+    }
+    print(
+        f"corner        alpha {args.alpha_deg:g} deg, L_D {s.link_length * 1000:.2f} mm, "
+        f"d_w {s.link_radius * 1000:.2f} mm"
+    )
+    print(f"L_H           {s.deviation * 1000:.3f} mm")
+    print(
+        f"3DSE          area {s.area * 1e4:.3f} cm^2 in the corner plane, volume "
+        f"{s.volume * 1e6:.2f} cm^3"
+    )
+    print(
+        f"pipeline      radius {s.pipeline_radius * 1000:.3f} mm, area "
+        f"{s.pipeline_area * 1e4:.3f} cm^2, volume {s.pipeline_volume * 1e6:.2f} cm^3"
+    )
+    if out["pipeline_over_3dse_area"]:
+        print(f"ratio         pipeline / 3DSE area = {out['pipeline_over_3dse_area']:.3f}")
+    if args.json:
+        from pathlib import Path
+
+        Path(args.json).write_text(json.dumps(out, indent=2))
+        print(f"json          {args.json}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from hrm_opt.geometry.envelope import plot_envelope
+
+        fig, ax = plt.subplots(figsize=(6, 5))
+        plot_envelope(alpha, s.link_length, s.link_radius, ax=ax, show_pipeline=True)
+        ax.set_title(f"3DSE, alpha = {args.alpha_deg:g} deg")
+        fig.savefig(args.plot, dpi=120, bbox_inches="tight")
+        plt.close(fig)
+        print(f"plot          {args.plot}")
+    return EXIT_OK
+
+
+def _mm(x) -> str:
+    if x is None or not isinstance(x, int | float) or not math.isfinite(x):
+        return "n/a"
+    return f"{x * 1000:.2f} mm"
+
+
+def _help(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``hrm-opt`` (subcommands register themselves here)."""
+    parser = _Parser(
+        prog="hrm-opt",
+        description="Motion planning and optimisation for hyper-redundant manipulators.",
+    )
+    parser.add_argument("--version", action="version", version=f"hrm-opt {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    model = sub.add_parser("model", help="inspect robot models")
+    model_sub = model.add_subparsers(dest="model_command", parser_class=_Parser)
+    model.set_defaults(func=lambda args: _help(model))
+    info = model_sub.add_parser("info", help="DOF, link length/radius, limits, tip at zero")
+    info.add_argument("urdf", help="URDF file")
+    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.set_defaults(func=_cmd_model_info)
+
+    env = sub.add_parser("envelope", help="size of one corner's 3DSE and of the pipeline")
+    env.add_argument(
+        "--alpha-deg", type=_finite("--alpha-deg"), required=True, help="deflection angle [deg]"
+    )
+    env.add_argument(
+        "--link-length", type=_finite("--link-length", positive=True), required=True, help="L_D [m]"
+    )
+    env.add_argument(
+        "--link-radius", type=_finite("--link-radius", positive=True), required=True, help="d_w [m]"
+    )
+    env.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    env.add_argument("--plot", metavar="FILE.png", help="draw the corner")
+    env.set_defaults(func=_cmd_envelope)
+
+    from hrm_opt.methods import available_methods
+
+    solve_p = sub.add_parser("solve", help="solve a problem with a method, certified")
+    solve_p.add_argument("problem", help="problem file (TOML)")
+    solve_p.add_argument(
+        "--method", required=True, choices=available_methods("all"), help="planning method"
+    )
+    solve_p.add_argument("--seed", type=int, default=None, help="random seed")
+    solve_p.add_argument("--json", metavar="FILE", help="write the JSON result here")
+    solve_p.add_argument(
+        "--qp-solver", default=None, help="QP backend of the sqp method (qpsolvers name)"
+    )
+    solve_p.add_argument(
+        "--timing", action="store_true", help="time-parametrise the certified path (toppra)"
+    )
+    solve_p.add_argument("--rate", type=float, default=None, help="control rate [Hz], 100")
+    solve_p.add_argument("--csv", metavar="FILE", help="write the timed trajectory as CSV")
+    solve_p.add_argument("--npz", metavar="FILE", help="write the timed trajectory as NPZ")
+    solve_p.set_defaults(func=_cmd_solve)
+
+    view = sub.add_parser("view", help="show a problem and results in the browser (meshcat)")
+    view.add_argument("problem", help="problem file (TOML)")
+    view.add_argument("--result", action="append", metavar="R.json", help="a JSON result")
+    view.add_argument("--html", metavar="FILE", help="write a static HTML file instead")
+    view.add_argument("--animate", action="store_true", help="animate the first success")
+    view.add_argument("--no-wait", action="store_true", help=argparse.SUPPRESS)
+    view.set_defaults(func=_cmd_view)
+
+    bench = sub.add_parser("bench", help="measure the speed targets (medians with spread)")
+    bench.add_argument("--quick", action="store_true", help="3 repeats instead of 11")
+    bench.add_argument("--only", default="", help="comma-separated sections")
+    bench.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
+    bench.add_argument("--json-only", action="store_true", help="print nothing but errors")
+    bench.set_defaults(func=_cmd_bench)
+
+    for register in _REGISTRY:
+        register(sub)
+    return parser
+
+
+#: Functions ``register(subparsers)`` adding further subcommands.
+_REGISTRY: list[Callable] = [_batch.register]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``hrm-opt`` console script; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        func = getattr(args, "func", None)
+        if func is None:
+            parser.print_help(sys.stderr)
+            return EXIT_BAD_INPUT
+        return int(func(args))
+    except _UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BadInputError as exc:
+        print(f"hrm-opt: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("hrm-opt: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

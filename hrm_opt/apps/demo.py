@@ -1,0 +1,128 @@
+"""The toolbox's main job, as ``make demo`` runs it.
+
+Solves ``problems/paper_cylinders.toml`` with ``inflation``, ``geometric``, ``nlp`` and
+``sqp`` (every result certified), time-parametrises the shortest certified path with
+toppra under the joint, platform and cable limits, prints the comparison table, and
+writes into ``out/``: the static HTML viewer (``paper_cylinders.html``, opens in any
+browser without a server), an overview plot (``overview.png``), the timed trajectory
+(``trajectory.csv``) and every JSON result.
+
+    python -m hrm_opt.apps.demo [--out out] [--problem problems/paper_cylinders.toml]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+METHODS = ("inflation", "geometric", "nlp", "sqp")
+
+
+def overview_plot(problem, results, path) -> None:
+    """Top view (x-y) of the obstacles and every method's node path [m]."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from hrm_opt.apps.viewer import METHOD_COLORS
+
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    for o in problem.scene.obstacles:
+        v, f = o.triangles(32)
+        tri = v[f][:, :, :2]
+        for t in tri[:: max(1, len(tri) // 400)]:
+            ax.fill(t[:, 0], t[:, 1], color="0.6", lw=0, alpha=0.5)
+    for r in results:
+        c = f"#{METHOD_COLORS.get(r.method, 0x17BECF):06x}"
+        if r.reference is not None and r.method == "geometric":
+            ref = np.asarray(r.reference)
+            ax.plot(ref[:, 0], ref[:, 1], ":", color="0.3", lw=1, label="reference (OMPL)")
+        if r.nodes is not None:
+            n = np.asarray(r.nodes)
+            tag = "ok" if r.success else r.status.value
+            ax.plot(n[:, 0], n[:, 1], "o-", color=c, ms=3, lw=1.5,
+                    label=f"{r.method} ({tag}, {1e3 * r.path_length_m:.0f} mm)")  # fmt: skip
+    g = problem.task.goal
+    ax.plot(g[0], g[1], "k*", ms=10, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{problem.name}: node paths of the methods (top view)")
+    ax.legend(loc="upper left", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="out")
+    ap.add_argument("--problem", default="paper_cylinders")
+    a = ap.parse_args(argv)
+    from hrm_opt.apps.viewer import view_results
+    from hrm_opt.methods import solve
+    from hrm_opt.problem.problem import load_problem
+    from hrm_opt.timing.parametrize import time_parametrize
+
+    t_all = time.perf_counter()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    problem = load_problem(a.problem)
+    results = []
+    for m in METHODS:
+        r = solve(problem, m)
+        r.save(out / f"{problem.name}_{m}.json")
+        results.append(r)
+    ok = [r for r in results if r.success]
+    best = min(ok, key=lambda r: r.path_length_m) if ok else None
+    timed = time_parametrize(problem, best) if best is not None else None
+    if timed is not None and timed.ok:
+        best.timing = timed.summary()
+        timed.save_csv(out / "trajectory.csv", problem.robot)
+
+    print(f"\n{problem.name}: {problem.description}")
+    head = (f"{'method':<10} {'status':<11} {'clearance':>10} {'length':>10} {'max bend':>9} "
+            f"{'solve':>9} {'motion':>8}")  # fmt: skip
+    print(head)
+    print("-" * len(head))
+    for r in results:
+        dur = "-"
+        if r is best and timed is not None and timed.ok:
+            dur = f"{timed.duration:.1f} s"
+        clear = f"{1e3 * r.min_clearance_m:.1f} mm" if math.isfinite(r.min_clearance_m) else "-"
+        length = f"{1e3 * r.path_length_m:.1f} mm" if math.isfinite(r.path_length_m) else "-"
+        bend = f"{r.max_bend_deg:.1f} deg" if math.isfinite(r.max_bend_deg) else "-"
+        print(f"{r.method:<10} {r.status.value:<11} {clear:>10} {length:>10} {bend:>9} "
+              f"{1e3 * r.solve_time_s:>6.0f} ms {dur:>8}")  # fmt: skip
+    for r in results:
+        if not r.success:
+            print(f"  {r.method}: {r.message}")
+    if best is not None and timed is not None:
+        print(f"\ntimed ({best.method}): {timed.message}")
+        if timed.ok:
+            print(
+                "peak utilisation: "
+                + ", ".join(f"{k} {v:.2f}" for k, v in timed.utilisation.items())
+            )
+    view = view_results(problem, results, timed=timed if timed and timed.ok else None)
+    size = view.save_html(out / f"{problem.name}.html")
+    overview_plot(problem, results, out / "overview.png")
+    print(
+        f"\nviewer    {out / (problem.name + '.html')}  ({size / 1024:.0f} KiB, no server needed)"
+    )
+    print(f"overview  {out / 'overview.png'}")
+    if timed is not None and timed.ok:
+        print(f"commands  {out / 'trajectory.csv'}  (100 Hz: base pose, 16 joints, 24 cables)")
+    print(f"results   {out}/{problem.name}_<method>.json")
+    print(f"total     {time.perf_counter() - t_all:.1f} s")
+    return 0 if best is not None else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,326 @@
+"""Browser views of problems and results with meshcat (live, or as one static HTML file).
+
+:class:`SceneView` draws a problem — every obstacle (meshes included), the robot from its
+URDF through Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` (collision
+geometry, in the arm colour :data:`ARM_COLOR`) — and adds results: the reference path,
+each method's node polyline in its own colour under ``methods/<name>`` (the scene tree
+in the browser is the legend), the 3DSE of selected corners and the virtual guiding
+pipeline as translucent meshes, the certifier's closest point pair, a scan's camera
+poses and axes, and an animation of a timed trajectory (meshcat's animation API; the
+platform moves with the arm).
+
+``SceneView(...).save_html(path)`` writes a self-contained HTML file that needs no
+server: geometry is sent once, the animation is sampled at ``fps`` frames per second
+of motion time. ``hrm-opt view PROBLEM [--result R.json ...] [--html FILE]``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["SceneView", "ARM_COLOR", "METHOD_COLORS", "view_results"]
+
+#: colour of the arm's links (the browser test looks for it)
+ARM_COLOR = (0.95, 0.55, 0.05)
+OBSTACLE_COLOR = 0x8C9AA8
+METHOD_COLORS = {
+    "inflation": 0xD62728,
+    "pipeline": 0x9467BD,
+    "geometric": 0x1F77B4,
+    "nlp": 0x2CA02C,
+    "sqp": 0xFF7F0E,
+    "heuristic": 0x1F77B4,
+    "qp": 0xFF7F0E,
+    "reference": 0x7F7F7F,
+}
+
+
+def _rgb_int(c) -> int:
+    r, g, b = (int(round(255 * x)) for x in c)
+    return (r << 16) | (g << 8) | b
+
+
+class SceneView:
+    """A meshcat scene of one problem.
+
+    Parameters
+    ----------
+    problem : Problem
+    vis : meshcat.Visualizer, optional
+        An open visualizer (default: a new one, which starts meshcat's server on
+        127.0.0.1).
+    q : (nq,) array_like, optional
+        Configuration the robot is shown in (default: the first of the first result
+        added, else zero).
+    """
+
+    def __init__(self, problem, vis=None, q=None):
+        import meshcat
+
+        self.problem = problem
+        self.vis = vis if vis is not None else meshcat.Visualizer()
+        self.vis.delete()
+        self._robot_viz = None
+        self._draw_obstacles()
+        self._draw_robot(np.zeros(problem.robot.nq) if q is None else np.asarray(q, float))
+        self.frame_scene()
+
+    # ------------------------------------------------------------------ scene
+    @property
+    def url(self) -> str:
+        return self.vis.url()
+
+    def _draw_obstacles(self) -> None:
+        """Primitives for spheres, boxes and cylinders (a few bytes each), triangle
+        meshes for capsules and meshes."""
+        import meshcat.geometry as g
+
+        mat = g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.9, transparent=False)
+        for o in self.problem.scene.obstacles:
+            node = self.vis["obstacles"][o.name]
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = np.asarray(o.rotation), np.asarray(o.position)
+            if o.kind == "sphere":
+                node.set_object(g.Sphere(o.radius), mat)
+            elif o.kind == "box":
+                node.set_object(g.Box([float(x) for x in o.size]), mat)
+            elif o.kind == "cylinder":
+                # meshcat's cylinder runs along its local y axis, ours along z
+                node.set_object(g.Cylinder(o.length, o.radius), mat)
+                T = T @ np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
+            else:
+                v, f = o.triangles(24)
+                node.set_object(
+                    g.TriangularMeshGeometry(np.asarray(v, float), np.asarray(f, np.int32)), mat
+                )
+                continue
+            node.set_transform(T)
+
+    def _draw_robot(self, q) -> None:
+        from pinocchio.visualize import MeshcatVisualizer
+
+        robot = self.problem.robot
+        model = robot.model
+        cm = robot.collision_model
+        viz = MeshcatVisualizer(model, cm, cm)
+        viz.initViewer(viewer=self.vis, loadModel=False)
+        rgba = [*ARM_COLOR, 1.0]
+        viz.loadViewerModel(rootNodeName="robot", collision_color=rgba, visual_color=rgba)
+        viz.display(q)
+        self._robot_viz = viz
+
+    def set_camera(self, eye) -> None:
+        """Put the camera at ``eye`` (world, z up) [m]; it looks at the world origin
+        (meshcat's orbit target), where the robot's base is."""
+        eye = np.asarray(eye, float)
+        # meshcat's camera frame is y-up: world (x, y, z) is (x, z, -y) there
+        self.vis["/Cameras/default/rotated/<object>"].set_property(
+            "position", [float(eye[0]), float(eye[2]), float(-eye[1])]
+        )
+
+    def frame_scene(self) -> None:
+        """A view from the side and above that takes in the obstacles and the robot."""
+        pts = [np.asarray(self.problem.base_position, float), np.zeros(3)]
+        sc = self.problem.scene
+        if len(sc):
+            pts += [sc.aabb_lower.min(axis=0), sc.aabb_upper.max(axis=0)]
+        pts = np.array(pts)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        size = float(np.linalg.norm(hi - lo)) + 0.3
+        centre = 0.5 * (lo + hi)
+        self.set_camera([centre[0] * 0.9, centre[1] - 0.95 * size, 0.6 * size])
+
+    def show(self, q) -> None:
+        """Put the robot in configuration ``q``."""
+        self._robot_viz.display(np.asarray(q, dtype=float))
+
+    # ------------------------------------------------------------------ results
+    def add_polyline(self, name: str, points, color: int, linewidth: float = 3.0) -> None:
+        """A polyline under ``name`` (e.g. ``"methods/nlp"``) [m]."""
+        import meshcat.geometry as g
+
+        pts = np.asarray(points, dtype=float)
+        if len(pts) < 2:
+            return
+        node = self.vis
+        for part in name.split("/"):
+            node = node[part]
+        node["line"].set_object(
+            g.Line(
+                g.PointsGeometry(pts.T.copy()),
+                g.LineBasicMaterial(color=color, linewidth=linewidth),
+            )
+        )
+        node["nodes"].set_object(
+            g.Points(g.PointsGeometry(pts.T.copy()), g.PointsMaterial(size=0.012, color=color))
+        )
+
+    def add_result(self, result, corners=()) -> None:
+        """Draw a :class:`~hrm_opt.result.Result`: nodes (or scan poses), closest pair,
+        the 3DSE of ``corners`` (node indices), and show its first configuration."""
+        import meshcat.geometry as g
+
+        color = METHOD_COLORS.get(result.method, 0x17BECF)
+        base = f"methods/{result.method}"
+        if getattr(self.problem.task, "kind", "") == "scan":
+            path = self.problem.task.path
+            self.add_polyline(f"{base}/scan_path", path.positions, color)
+            axes = np.asarray(path.axes)
+            seg = np.empty((3, 2 * len(axes)))
+            seg[:, 0::2] = np.asarray(path.positions).T
+            seg[:, 1::2] = (np.asarray(path.positions) + 0.04 * axes).T
+            self.vis[base]["camera_axes"].set_object(
+                g.LineSegments(g.PointsGeometry(seg), g.LineBasicMaterial(color=0x000000))
+            )
+        elif result.nodes is not None:
+            self.add_polyline(base, result.nodes, color)
+        if result.reference is not None and len(result.reference) > 1:
+            self.add_polyline("reference", result.reference, METHOD_COLORS["reference"], 1.5)
+        cert = result.certificate or {}
+        pair = cert.get("clearance_points") or []
+        if len(pair) == 2 and all(p is not None for p in pair):
+            pts = np.asarray(pair, dtype=float).T.copy()
+            self.vis[base]["closest_pair"].set_object(
+                g.Line(g.PointsGeometry(pts), g.LineBasicMaterial(color=0xFF0000, linewidth=4))
+            )
+            for k, p in enumerate(pair):
+                ball = self.vis[base]["closest_pair"][f"p{k}"]
+                ball.set_object(g.Sphere(0.006), g.MeshLambertMaterial(color=0xFF0000))
+                ball.set_transform(_translation(p))
+        if corners and result.nodes is not None:
+            self.add_envelopes(result.nodes, corners, name=f"{base}/3dse")
+        if result.q is not None and len(result.q):
+            first = np.asarray(result.q[0], dtype=float)
+            if np.all(np.isfinite(first)):
+                self.show(first)
+
+    def add_envelopes(self, nodes, corners, name: str = "3dse", opacity: float = 0.35) -> None:
+        """Translucent 3DSE meshes of the given corners ``T_i`` of a node path."""
+        import meshcat.geometry as g
+
+        from hrm_opt.geometry.envelope import SafetyEnvelope
+
+        robot = self.problem.robot
+        P = np.asarray(nodes, dtype=float)
+        for i in corners:
+            if not 0 < i < len(P) - 1:
+                continue
+            env = SafetyEnvelope.from_nodes(
+                P[i - 1], P[i], P[i + 1], robot.link_length, robot.link_radius, length_rtol=1e-3
+            )
+            v, f = env.mesh(120)
+            self.vis[name][f"T{i}"].set_object(
+                g.TriangularMeshGeometry(np.asarray(v, float), np.asarray(f, np.int32)),
+                g.MeshLambertMaterial(color=0x22AA66, opacity=opacity, transparent=True),
+            )
+
+    def add_pipeline(self, polyline, radius: float, opacity: float = 0.2) -> None:
+        """The virtual guiding pipeline: a translucent tube of ``radius`` [m] around a
+        polyline (one cylinder per segment, spheres at the joints)."""
+        import meshcat.geometry as g
+
+        mat = g.MeshLambertMaterial(color=0x9467BD, opacity=opacity, transparent=True)
+        P = np.asarray(polyline, dtype=float)
+        step = max(1, len(P) // 60)
+        P = P[::step] if len(P) > 2 else P
+        for k in range(len(P) - 1):
+            a, b = P[k], P[k + 1]
+            length = float(np.linalg.norm(b - a))
+            if length < 1e-9:
+                continue
+            node = self.vis["pipeline"][f"s{k}"]
+            node.set_object(g.Cylinder(length, radius), mat)
+            node.set_transform(_segment_transform(a, b))
+
+    def animate(self, t, q, fps: float = 10.0) -> int:
+        """Animate the robot along a timed trajectory ``(t [s], q)``; returns the frames."""
+        import meshcat.animation as ma
+        import pinocchio as pin
+
+        viz = self._robot_viz
+        t = np.asarray(t, dtype=float)
+        q = np.asarray(q, dtype=float)
+        frames = np.arange(0.0, t[-1] + 1e-9, 1.0 / fps)
+        anim = ma.Animation(default_framerate=fps)
+        gm, gd = viz.visual_model, viz.visual_data
+        for k, tk in enumerate(frames):
+            qk = np.array([np.interp(tk, t, q[:, j]) for j in range(q.shape[1])])
+            pin.forwardKinematics(viz.model, viz.data, qk)
+            pin.updateGeometryPlacements(viz.model, viz.data, gm, gd)
+            with anim.at_frame(self.vis, k) as frame:
+                for gi, go in enumerate(gm.geometryObjects):
+                    path = viz.getViewerNodeName(go, pin.GeometryType.VISUAL)
+                    M = gd.oMg[gi].homogeneous
+                    frame[path].set_transform(M)
+        self.vis.set_animation(anim, play=False)
+        return len(frames)
+
+    # ------------------------------------------------------------------ output
+    def html(self) -> str:
+        """The scene as a self-contained HTML page (no server needed to open it)."""
+        return self.vis.static_html()
+
+    def save_html(self, path) -> int:
+        """Write :meth:`html` to ``path``; returns its size in bytes."""
+        text = self.html()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+        return path.stat().st_size
+
+
+def _translation(p) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = np.asarray(p, dtype=float)
+    return T
+
+
+def _segment_transform(a, b) -> np.ndarray:
+    """Transform putting meshcat's cylinder (axis ``y``, centred) on the segment ``a b``."""
+    d = (b - a) / np.linalg.norm(b - a)
+    y = np.array([0.0, 1.0, 0.0])
+    v = np.cross(y, d)
+    s, c = np.linalg.norm(v), float(y @ d)
+    if s < 1e-12:
+        R = np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        k = v / s
+        K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        ang = math.atan2(s, c)
+        R = np.eye(3) + math.sin(ang) * K + (1 - math.cos(ang)) * K @ K
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = 0.5 * (a + b)
+    return T
+
+
+def view_results(problem, results=(), timed=None, corners=None, pipeline_radius=None, vis=None):
+    """A :class:`SceneView` with results drawn, the 3DSE of ``corners`` of the first
+    result with nodes (default: its three sharpest corners), the pipeline (if
+    ``pipeline_radius`` [m] is given, around the first result's reference) and the
+    animation of ``timed`` (a :class:`~hrm_opt.timing.parametrize.TimedTrajectory`)."""
+    view = SceneView(problem, vis=vis)
+    first_nodes = next((r for r in results if r.nodes is not None and r.success), None)
+    for r in results:
+        chosen = ()
+        if r is first_nodes and problem.task.kind == "traverse":
+            if corners is None:
+                from hrm_opt.geometry.tracking import deflection_angles
+
+                bends = deflection_angles(np.asarray(r.nodes))
+                # bends[j] is the deflection at node T_{j+1}
+                chosen = tuple(int(j) + 1 for j in np.argsort(bends)[::-1][:3])
+            else:
+                chosen = tuple(corners)
+        view.add_result(r, corners=chosen)
+    if pipeline_radius is not None and first_nodes is not None:
+        ref = first_nodes.reference if first_nodes.reference is not None else first_nodes.nodes
+        view.add_pipeline(ref, pipeline_radius)
+    if timed is not None and timed.ok:
+        view.animate(timed.t, timed.q)
+    return view

@@ -1,0 +1,1 @@
+"""Constraints of the path and IK problems, each defined once (CasADi)."""

@@ -1,0 +1,414 @@
+"""``geometric``: the paper's Algorithm 1, 3DSE-based node update with a rotation search.
+
+The reference is planned without inflation and discretised (eq. (12)). Corner by
+corner, the 3DSE of the nodes ``(T_{c-1}, T_c, T_{c+1})`` is tested against the obstacles
+(see :class:`CornerChecker`). When it
+collides, ``T_c`` is rotated about ``T_{c-1}`` (rotation radius ``L_D``) by ``theta``,
+growing in steps of ``delta_theta`` up to ``max_rotations`` steps, and ``T_{c+1}`` is put on
+the segment ``T'_c T_{c+q}`` at distance ``L_D`` (eq. (14), ``q`` grown while that does not
+clear the corner, and ``T_{c+q}`` shifted along with ``T_c`` when the reference itself grazes
+the obstacle); the nodes after it are
+re-discretised along ``T'_{c+1}, T_{c+q}, T_{c+q+1}, ..., goal``. The first candidate whose
+3DSEs at ``T_{c-1}``, ``T_c`` and ``T_{c+1}`` are clear and whose bends are within the
+limit is kept, and the sweep moves on to the next corner.
+
+Deviations from the printed pseudo-code, all in the direction of its evident intent:
+
+* the loop runs ``while d_et > D`` (the printed ``while d_et < D`` would never start), and
+  stops at the last corner;
+* the update direction "outward from the collision area" is chosen: the rotation turns
+  the link ``T_{c-1} T_c`` away from the deepest obstacle point inside the 3DSE, about the
+  axis ``u x w`` (``u`` the link direction, ``w`` the component of ``T_c - p`` normal to it);
+  if that side fails up to the largest angle the opposite side is tried, then the two
+  directions normal to that plane (a 3D path may need to go over or under);
+* rotating ``T_c`` also changes the 3DSE at ``T_{c-1}``; candidates are accepted only if
+  that one stays clear too, and the bend limit is checked at ``T_{c-1}``, ``T_c``, ``T_{c+1}``;
+* when ``T_c`` cannot move (``T_0``, or the straight entry on the base line) the next node
+  ``T_{c+1}`` is rotated about ``T_c`` instead;
+* the collision test is the 3DSE-obstacle clearance shared with the optimisers
+  (:class:`CornerChecker`): the obstacles' exact signed distances at boundary samples of
+  the swept region, made conservative by half the sample gap; it accounts for the link
+  radius exactly as the links' capsules do.
+
+Geometric and fast, as the paper claims: no optimisation, only envelope tests.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hrm_opt.geometry.envelope import envelope_points, segment_points
+from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
+from hrm_opt.methods.base import PathPlan, parse_options
+from hrm_opt.methods.reference import PlannerOptions, reference_curve
+from hrm_opt.result import Status
+from hrm_opt.robot.model import rotation_about
+
+__all__ = ["GeometricOptions", "solve_geometric", "CornerChecker", "update_nodes"]
+
+
+@dataclass(frozen=True)
+class GeometricOptions:
+    """Parameters of Algorithm 1.
+
+    Attributes
+    ----------
+    delta_theta_deg : float
+        Rotation search step ``delta theta`` [deg]. Default 2.
+    max_rotations : int
+        Rotation steps per side ``I_m``. Default 30 (up to 60 deg).
+    lookahead : int
+        ``q``: the following node is put on the segment towards ``T_{c+q}`` (eq. (14)).
+        Default 3.
+    margin : float
+        Clearance required between a 3DSE and the obstacles [m]. Default 0.002.
+    max_updates : int
+        Cap on the number of corners updated. Default 200.
+    slack_links : int
+        Links kept free for detours when the reference is planned (only the last ``N``
+        links may leave the base line). Default 1.
+    lookahead_search : int
+        If the segment towards ``T_{c+q}`` does not clear the corner, ``q+1 .. q+this``
+        are tried too. Default 3.
+    """
+
+    delta_theta_deg: float = 2.0
+    max_rotations: int = 30
+    lookahead: int = 3
+    margin: float = 0.002
+    max_updates: int = 200
+    slack_links: int = 1
+    lookahead_search: int = 3
+
+    def __post_init__(self) -> None:
+        if not (0 < self.delta_theta_deg <= 30):
+            raise ValueError("delta_theta_deg must be in (0, 30]")
+        if self.lookahead < 1 or self.max_rotations < 1:
+            raise ValueError("lookahead and max_rotations must be >= 1")
+
+
+class CornerChecker:
+    """Clearance of a corner's 3DSE against a scene - the same definition the optimisers use.
+
+    The 3DSE of a corner is the region its sliding link sweeps (capsules of radius
+    ``d_w`` around the centreline region bounded by the envelope ``E`` and the two link
+    positions). Its clearance from an obstacle is taken, as in :mod:`hrm_opt.methods.traverse.path_problem`, at
+    boundary samples ``x`` of the centreline region (:func:`~hrm_opt.geometry.envelope.envelope_points`
+    and the straight link), ``min_x sd(x) - d_w - rho``, with the obstacle's exact signed
+    distance and ``rho`` half the largest gap between neighbouring samples (the signed
+    distance is 1-Lipschitz, so the result is a lower bound on the true clearance).
+
+    Parameters
+    ----------
+    scene : Scene
+    link_length, link_radius : float
+        ``L_D`` and ``d_w`` [m].
+    envelope_samples, link_samples : int
+        Samples of the envelope and of the link.
+    """
+
+    def __init__(
+        self,
+        scene,
+        link_length: float,
+        link_radius: float,
+        envelope_samples: int = 31,
+        link_samples: int = 25,
+    ):
+        self.L = float(link_length)
+        self.r = float(link_radius)
+        self.scene = scene
+        self.fr_env = np.linspace(0.0, 1.0, envelope_samples)
+        self.fr_link = np.linspace(0.0, 1.0, link_samples)
+        self.calls = 0
+
+    def samples(self, t_prev, t_corner, t_next) -> tuple[np.ndarray, float]:
+        """Boundary samples ``(K, 3)`` of the corner's centreline region and ``rho`` [m]."""
+        env = envelope_points(t_prev, t_corner, t_next, self.L, self.fr_env)
+        link = segment_points(t_prev, t_corner, self.fr_link)
+        gaps = max(
+            float(np.linalg.norm(np.diff(env, axis=0), axis=1).max()),
+            float(np.linalg.norm(np.diff(link, axis=0), axis=1).max()),
+        )
+        return np.vstack([env, link]), 0.5 * gaps
+
+    def clearance(
+        self, t_prev, t_corner, t_next, last: bool = False
+    ) -> tuple[float, np.ndarray | None, int]:
+        """Clearance of the corner's 3DSE from the nearest obstacle [m].
+
+        ``last``: the corner is the path's last, so its outgoing link (which no later
+        corner covers) is sampled too.
+
+        Returns ``(clearance, closest sample point or None, obstacle index or -1)``.
+        """
+        self.calls += 1
+        pts, rho = self.samples(t_prev, t_corner, t_next)
+        if last:
+            pts = np.vstack([pts, segment_points(t_corner, t_next, self.fr_link)])
+        reach = self.r + 0.1
+        near = self.scene.nearby_aabb(pts.min(axis=0), pts.max(axis=0), reach)
+        best = (math.inf, None, -1)
+        for j in near:
+            sd = self.scene.obstacles[j].signed_distance(pts)
+            k = int(np.argmin(sd))
+            value = float(sd[k]) - self.r - rho
+            if value < best[0]:
+                best = (value, pts[k], int(j))
+        return best
+
+
+def _corner_nodes(nodes, c, virtual):
+    prev = virtual if c == 0 else nodes[c - 1]
+    return prev, nodes[c], nodes[c + 1]
+
+
+def _retail(head, tail_targets, L, goal):
+    """Nodes after ``head`` along the polyline ``head[-1] -> tail_targets -> goal``.
+
+    The path's last node ``T_k`` lies beyond the goal (the tip stops on the last link), so
+    it is not a target: the polyline ends at the goal.
+    """
+    curve = np.vstack([head[-1:], tail_targets[:-1], goal[None]])
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(curve, axis=0), axis=1) > 1e-12])
+    curve = curve[keep]
+    if len(curve) < 2:
+        return NodePath(np.array(head), L, 1.0)
+    tail = discretize(curve, L, end=goal)
+    return NodePath(np.vstack([head[:-1], tail.nodes]), L, tail.goal_fraction)
+
+
+def update_nodes(
+    path: NodePath,
+    checker: CornerChecker,
+    heading,
+    max_bend: float,
+    goal,
+    options: GeometricOptions,
+    fixed: int = 0,
+) -> tuple[NodePath, dict]:
+    """Run Algorithm 1 on a discretised path; see the module docstring.
+
+    Parameters
+    ----------
+    path : NodePath
+        Initial nodes ``T_0 .. T_k`` (``T_0`` fixed).
+    checker : CornerChecker
+    heading : (3,) array
+        Base heading; the virtual node behind ``T_0`` is ``T_0 - L h``.
+    max_bend : float
+        Bend limit [rad].
+    goal : (3,) array
+    options : GeometricOptions
+    fixed : int
+        Nodes ``T_0 .. T_fixed`` may not move (the straight entry).
+
+    Returns
+    -------
+    path : NodePath
+    info : dict
+        ``clear`` (bool), ``message``, ``updates``, ``checks``, ``corner``/``obstacle`` of
+        a failure.
+    """
+    L = path.link_length
+    goal = np.asarray(goal, dtype=float)
+    h = np.asarray(heading, dtype=float)
+    virtual = path.nodes[0] - L * h
+    margin = options.margin
+    step = math.radians(options.delta_theta_deg)
+    q = options.lookahead
+    updates = 0
+    cur = path
+    c = 0
+
+    def clear_at(nodes, cc):
+        if cc < 0 or cc >= len(nodes) - 1:
+            return math.inf, None, -1
+        return checker.clearance(*_corner_nodes(nodes, cc, virtual), last=cc == len(nodes) - 2)
+
+    def bends_ok(nodes, lo, hi):
+        full = np.vstack([virtual, nodes])
+        bends = deflection_angles(full)  # at T_0 .. T_{k-1}
+        lo, hi = max(lo, 0), min(hi, len(bends) - 1)
+        return bool(np.all(bends[lo : hi + 1] <= max_bend + 1e-9))
+
+    while c < cur.k:
+        nodes = cur.nodes
+        d, p_obs, j = clear_at(nodes, c)
+        if d >= margin:
+            c += 1
+            continue
+        if updates >= options.max_updates:
+            return cur, {
+                "clear": False,
+                "message": f"update cap reached at corner T_{c}",
+                "updates": updates,
+                "checks": checker.calls,
+                "corner": c,
+                "obstacle": j,
+            }
+        if c < fixed:
+            name = checker.scene.obstacles[j].name if j >= 0 else "?"
+            return cur, {
+                "clear": False,
+                "message": f"the straight entry collides with '{name}' at T_{c}",
+                "updates": updates,
+                "checks": checker.calls,
+                "corner": c,
+                "obstacle": j,
+            }
+        # the node to rotate and its pivot (T_0 and the straight entry cannot move)
+        moving = c if c > fixed else fixed + 1
+        pivot = nodes[moving - 1]
+        u = nodes[moving] - pivot
+        u /= np.linalg.norm(u)
+        w = nodes[moving] - p_obs
+        w = w - (w @ u) * u
+        if np.linalg.norm(w) < 1e-9:
+            w = np.cross(u, [0.0, 0.0, 1.0])
+        w /= np.linalg.norm(w)
+        axis = np.cross(u, w)
+        axis /= np.linalg.norm(axis)
+        # outward first, then the other side, then the two normal directions
+        axes = [axis, -axis, w, -w]
+        accepted = None
+        for ax in axes:
+            for n_step in range(1, options.max_rotations + 1):
+                R = rotation_about(ax, n_step * step)
+                new_m = pivot + L * (R @ u)
+                head = np.array(list(nodes[:moving]) + [new_m])
+                # the corner behind the moved node depends on the rotation only: test it once
+                if moving - 1 >= 0 and moving - 1 < c:
+                    prev = virtual if moving - 1 == 0 else nodes[moving - 2]
+                    if checker.clearance(prev, nodes[moving - 1], new_m)[0] < margin:
+                        continue
+                # eq. (14): T_{m+1} on T'_m T_{m+q}; q grows until the candidate is clear,
+                # and the target may be shifted with T_m (the reference may graze)
+                shift = new_m - nodes[moving]
+                variants = [
+                    (qq, dx)
+                    for qq in range(q, q + options.lookahead_search + 1)
+                    for dx in (0.0, 1.0)
+                ]
+                for qq, dx in variants:
+                    target_idx = min(moving + qq, cur.k)
+                    if target_idx > moving:
+                        tail = nodes[target_idx:].copy()
+                        if dx and target_idx < cur.k:
+                            # shift the rest with T_m, fading out towards the goal
+                            fade = np.linspace(1.0, 0.0, len(tail))[:, None]
+                            tail = tail + dx * fade * shift
+                    else:
+                        tail = np.zeros((0, 3))
+                    cand = _retail(head, tail, L, goal)
+                    cn = cand.nodes
+                    if not bends_ok(cn, moving - 1, moving + 1):
+                        continue
+                    # the corner being fixed (and, if it is ahead of it, the moved one)
+                    if all(
+                        clear_at(cn, cc)[0] >= margin for cc in sorted({c, moving}) if 0 <= cc <= c
+                    ):
+                        accepted = cand
+                        break
+                if accepted is not None:
+                    break
+            if accepted is not None:
+                break
+        updates += 1
+        if accepted is None:
+            name = checker.scene.obstacles[j].name if j >= 0 else "?"
+            return cur, {
+                "clear": False,
+                "message": (
+                    f"3DSE at T_{c} collides with '{name}' (clearance {d * 1000:.1f} mm) and no "
+                    f"rotation of T_{moving} up to "
+                    f"{options.max_rotations * options.delta_theta_deg:.0f} deg clears it"
+                ),
+                "updates": updates,
+                "checks": checker.calls,
+                "corner": c,
+                "obstacle": j,
+            }
+        cur = accepted
+        c = max(moving - 1, 0)  # re-check from the corner that moved
+    return cur, {"clear": True, "message": "", "updates": updates, "checks": checker.calls}
+
+
+_CHECKERS: dict = {}
+
+
+def get_checker(problem) -> CornerChecker:
+    """A :class:`CornerChecker` for the problem's scene and robot."""
+    robot = problem.robot
+    return CornerChecker(problem.scene, robot.link_length, robot.link_radius)
+
+
+def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
+    """Plan the reference, then Algorithm 1; see the module docstring."""
+    opts = (
+        options
+        if isinstance(options, GeometricOptions)
+        else parse_options(GeometricOptions, options, "methods.geometric")
+    )
+    robot = problem.robot
+    ref_spec = problem.task.reference
+    planner_opts = None
+    if ref_spec.kind == "planner":
+        planner_opts = PlannerOptions(
+            planner=ref_spec.planner,
+            time_limit=ref_spec.time_limit,
+            seed=seed,
+            range=ref_spec.range,
+            slack_links=opts.slack_links,
+        )
+    ref = reference_curve(problem, planner_opts)
+    timings = {"reference_s": ref.planning_time_s}
+    if not ref.ok:
+        return PathPlan(None, Status.INFEASIBLE, f"no reference: {ref.message}", timings=timings)
+    t0 = time.perf_counter()
+    checker = get_checker(problem)
+    timings["samples_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    path = discretize(ref.curve, robot.link_length, end=problem.task.goal)
+    fixed = int(round(ref.stats.get("straight_entry_m", 0.0) / robot.link_length))
+    new_path, info = update_nodes(
+        path,
+        checker,
+        problem.heading,
+        float(robot.max_bend.min()),
+        problem.task.goal,
+        opts,
+        fixed=fixed,
+    )
+    elapsed = time.perf_counter() - t0
+    timings["solve_s"] = elapsed
+    stats = {
+        "updates": info["updates"],
+        "envelope_checks": info["checks"],
+        "k": new_path.k,
+        **ref.stats,
+    }
+    if not info["clear"]:
+        return PathPlan(
+            None,
+            Status.FAILED,
+            f"Algorithm 1: {info['message']}",
+            solve_time_s=elapsed,
+            reference=ref.curve,
+            timings=timings,
+            stats=stats,
+        )
+    return PathPlan(
+        new_path,
+        Status.SUCCESS,
+        f"Algorithm 1: {info['updates']} node update(s), every 3DSE clear by "
+        f"{opts.margin * 1000:.1f} mm",
+        solve_time_s=elapsed,
+        reference=ref.curve,
+        timings=timings,
+        stats=stats,
+    )

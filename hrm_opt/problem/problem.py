@@ -1,0 +1,755 @@
+"""Problem files (TOML) parsed into one validated :class:`Problem`.
+
+A problem names the robot, the base pose, the obstacles, the task, method options
+and limits. Lengths are in metres; angles only in fields whose name ends in ``_deg``.
+Every malformed input raises :class:`~hrm_opt.exceptions.BadInputError` whose
+message names the file, the field and what is wrong. The format is documented in
+``problems/README.md``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.geometry.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Scene, Sphere
+from hrm_opt.problem.shipped import shipped_data_path, shipped_problem_path, shipped_urdf_path
+from hrm_opt.robot.model import HRM
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "Problem",
+    "TraverseTask",
+    "ReferenceSpec",
+    "Limits",
+    "load_problem",
+    "parse_problem",
+]
+
+_MISSING = object()
+
+
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Rotation ``Rz(yaw) Ry(pitch) Rx(roll)`` (URDF convention), angles [rad]."""
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+class Fields:
+    """Typed, validated access to one TOML table, naming the field in every error.
+
+    Parameters
+    ----------
+    data : dict
+        The table.
+    source : str
+        File name for messages.
+    prefix : str
+        Dotted path of the table (``""`` at the top).
+    """
+
+    def __init__(self, data: dict, source: str, prefix: str = ""):
+        if not isinstance(data, dict):
+            raise BadInputError("must be a table", source=source, field=prefix or "<root>")
+        self.data = data
+        self.source = source
+        self.prefix = prefix
+        self.used: set[str] = set()
+
+    def name(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if self.prefix else key
+
+    def error(self, key: str, message: str) -> BadInputError:
+        return BadInputError(message, source=self.source, field=self.name(key))
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default=_MISSING):
+        self.used.add(key)
+        if key not in self.data:
+            if default is _MISSING:
+                raise self.error(key, "is required but missing")
+            return default
+        return self.data[key]
+
+    def table(self, key: str, default=_MISSING) -> Fields | None:
+        value = self.raw(key, default)
+        if value is None:
+            return None
+        if not isinstance(value, dict):
+            raise self.error(key, f"must be a table, got {type(value).__name__}")
+        return Fields(value, self.source, self.name(key))
+
+    def tables(self, key: str) -> list[Fields]:
+        value = self.raw(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise self.error(key, "must be an array of tables ([[...]])")
+        return [Fields(v, self.source, f"{self.name(key)}[{i}]") for i, v in enumerate(value)]
+
+    def string(self, key: str, default=_MISSING, choices=None) -> str:
+        value = self.raw(key, default)
+        if value is None:
+            return value
+        if not isinstance(value, str):
+            raise self.error(key, f"must be a string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(key, f"unknown value {value!r}; valid: {', '.join(choices)}")
+        return value
+
+    def number(self, key: str, default=_MISSING, *, positive=False, nonneg=False, lo=None, hi=None):
+        value = self.raw(key, default)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(key, f"must be finite, got {value!r}")
+        if positive and value <= 0:
+            raise self.error(key, f"must be positive, got {value!r}")
+        if nonneg and value < 0:
+            raise self.error(key, f"must not be negative, got {value!r}")
+        if lo is not None and value < lo:
+            raise self.error(key, f"must be >= {lo}, got {value!r}")
+        if hi is not None and value > hi:
+            raise self.error(key, f"must be <= {hi}, got {value!r}")
+        return value
+
+    def integer(self, key: str, default=_MISSING, *, lo=None) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"must be an integer, got {value!r}")
+        if lo is not None and value < lo:
+            raise self.error(key, f"must be >= {lo}, got {value!r}")
+        return int(value)
+
+    def boolean(self, key: str, default=_MISSING) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, got {value!r}")
+        return value
+
+    def vector(self, key: str, n: int = 3, default=_MISSING, *, nonzero=False) -> np.ndarray:
+        value = self.raw(key, default)
+        if value is None:
+            return None
+        if not isinstance(value, list | tuple) or len(value) != n:
+            raise self.error(key, f"must be a list of {n} numbers, got {value!r}")
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+            raise self.error(key, f"must be a list of {n} numbers, got {value!r}")
+        arr = np.array(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise self.error(key, f"must be finite, got {value!r}")
+        if nonzero and np.linalg.norm(arr) < 1e-12:
+            raise self.error(key, "must not be the zero vector")
+        return arr
+
+    def points(self, key: str, min_count: int = 1) -> np.ndarray:
+        value = self.raw(key)
+        if not isinstance(value, list) or len(value) < min_count:
+            raise self.error(key, f"must be a list of at least {min_count} [x, y, z] points")
+        out = []
+        for i, p in enumerate(value):
+            if (
+                not isinstance(p, list)
+                or len(p) != 3
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
+            ):
+                raise self.error(f"{key}[{i}]", f"must be [x, y, z], got {p!r}")
+            out.append(p)
+        arr = np.array(out, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0])
+            raise self.error(f"{key}[{bad}]", "must be finite (NaN or inf found)")
+        return arr
+
+    def check_unknown(self, allowed=None) -> None:
+        """Reject keys that were never read (typos), listing the valid ones."""
+        allowed = set(allowed or ()) | self.used
+        unknown = sorted(set(self.data) - allowed)
+        if unknown:
+            raise self.error(
+                unknown[0], f"unknown field; valid fields here: {', '.join(sorted(allowed))}"
+            )
+
+
+# ---------------------------------------------------------------- task types
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """How the rough tip reference of a traverse is obtained.
+
+    Attributes
+    ----------
+    kind : str
+        ``"waypoints"``, ``"sine"`` or ``"planner"``.
+    points : (m, 3) array or None
+        Waypoints [m] (``waypoints``), starting anywhere; the reference runs from the
+        arm's tip at zero configuration through them to the goal.
+    amplitude, wavelength, phase_deg, length : float
+        Sine parameters (eq. (17)): ``y = A sin(2 pi s / wavelength + phase)`` along the
+        base heading from the tip, over ``length`` [m] of heading.
+    planner : str
+        OMPL planner name for ``planner`` (``rrtconnect``, ``rrtstar``, ``prm``...).
+    time_limit : float
+        Planning time limit [s].
+    seed : int
+        Random seed of the planner.
+    """
+
+    kind: str
+    points: np.ndarray | None = None
+    amplitude: float = 0.0
+    wavelength: float = 1.0
+    phase_deg: float = 0.0
+    length: float = 1.0
+    planner: str = "rrtconnect"
+    time_limit: float = 2.0
+    seed: int = 0
+    range: float | None = None
+
+
+@dataclass(frozen=True)
+class TraverseTask:
+    """Pass through the confined space: bring the tip to ``goal``.
+
+    Attributes
+    ----------
+    goal : (3,) array
+        Goal point of the tip, world [m].
+    goal_tolerance : float
+        Accepted tip error at the goal [m].
+    reference : ReferenceSpec
+    """
+
+    goal: np.ndarray
+    goal_tolerance: float
+    reference: ReferenceSpec
+    kind: str = "traverse"
+
+
+@dataclass(frozen=True)
+class ScanTask:
+    """Scan a blade with a fixed base: the tip follows a scan path, camera on the surface.
+
+    Attributes
+    ----------
+    target : str
+        Name of the mesh obstacle that is scanned.
+    spec : dict
+        The ``[task.scan]`` table (mode and spacing parameters, see
+        :func:`hrm_opt.problem.scanpath.scan_from_spec`).
+    path : ScanPath
+        Camera positions [m] and unit axes along the scan.
+    initial : (nq,) array
+        Configuration before the first scan point [rad] (default: straight arm).
+    confined_joints : int
+        Number of proximal universal joints in the confined region (from the obstacle
+        layout unless given).
+    lambda_confined, lambda_work : float
+        Regional weights ``lambda`` of eq. (16): each joint's bend is limited to
+        ``lambda * theta_hat`` of its region. Defaults 0.5 and 1.0.
+    position_tolerance : float
+        Accepted tip position error at every scan point [m]. Default 1e-3.
+    axis_tolerance_deg : float
+        Accepted camera-axis error [deg]. Default 2.
+    orientation : bool
+        Hold the camera axis (the last link's direction) along the scan path's axis.
+        Default True.
+    on_failure : str
+        ``"continue"`` (default: report the failed point and go on) or ``"stop"``.
+    """
+
+    target: str
+    spec: dict
+    path: Any
+    initial: np.ndarray
+    confined_joints: int
+    lambda_confined: float = 0.5
+    lambda_work: float = 1.0
+    position_tolerance: float = 1e-3
+    axis_tolerance_deg: float = 2.0
+    orientation: bool = True
+    on_failure: str = "continue"
+    kind: str = "scan"
+
+    def bend_limits(self, robot) -> np.ndarray:
+        """Per-joint bend limits ``lambda theta_hat`` of eq. (16) [rad]."""
+        lam = np.where(
+            np.arange(robot.n_joints) < self.confined_joints, self.lambda_confined, self.lambda_work
+        )
+        return lam * np.asarray(robot.max_bend, dtype=float)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits for time parametrisation (SI units; ``None`` means "from the model").
+
+    Attributes
+    ----------
+    joint_velocity : float or None
+        Arm joint speed [rad/s]; default from the URDF.
+    joint_acceleration : float
+        Arm joint acceleration [rad/s^2]. Default 2.0.
+    platform_speed : float
+        Platform top speed [m/s]. Default 0.8 (Table IV).
+    platform_acceleration : float
+        [m/s^2]. Default 0.5.
+    yaw_rate, yaw_acceleration : float
+        [rad/s], [rad/s^2]. Defaults 1.0, 1.0.
+    """
+
+    joint_velocity: float | None = None
+    joint_acceleration: float = 2.0
+    platform_speed: float = 0.8
+    platform_acceleration: float = 0.5
+    yaw_rate: float = 1.0
+    yaw_acceleration: float = 1.0
+
+
+@dataclass
+class Problem:
+    """A validated planning problem.
+
+    Attributes
+    ----------
+    name : str
+    robot : HRM
+        The robot at its base pose.
+    scene : Scene
+    task : TraverseTask
+    methods : dict
+        Per-method option tables (``[methods.<name>]``), validated by each method.
+    limits : Limits
+    drive : dict
+        Cable-drive overrides (``[drive]``) for :class:`~hrm_opt.robot.cable.CableDrive`.
+    source : str
+        The file it was read from (or ``"<string>"``).
+    text : str
+        The file's content (for hashing and provenance).
+    files : dict
+        SHA-256 of every referenced file's content: ``"urdf"`` and ``"mesh:<obstacle>"``.
+    """
+
+    name: str
+    robot: HRM
+    scene: Scene
+    task: Any
+    methods: dict = field(default_factory=dict)
+    limits: Limits = field(default_factory=Limits)
+    drive: dict = field(default_factory=dict)
+    source: str = "<string>"
+    text: str = ""
+    base_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    base_yaw: float = 0.0
+    description: str = ""
+    files: dict = field(default_factory=dict)
+
+    @property
+    def content_hash(self) -> str:
+        """SHA-256 of the problem text and the contents of every file it references
+        (URDF, meshes; :attr:`files`), so editing a mesh changes the id while moving the
+        repository does not."""
+        h = hashlib.sha256(self.text.encode())
+        for name in sorted(self.files):
+            h.update(f"\n{name}:{self.files[name]}".encode())
+        return h.hexdigest()
+
+    @property
+    def heading(self) -> np.ndarray:
+        """Unit vector of the base heading in the world."""
+        return np.array([math.cos(self.base_yaw), math.sin(self.base_yaw), 0.0])
+
+    def method_options(self, method: str) -> dict:
+        """The ``[methods.<method>]`` table (empty if absent)."""
+        return dict(self.methods.get(method, {}))
+
+    def summary(self) -> dict:
+        return {
+            "name": self.name,
+            "source": self.source,
+            "robot": self.robot.source,
+            "obstacles": len(self.scene),
+            "task": self.task.kind,
+        }
+
+
+# ---------------------------------------------------------------- parsing
+def _resolve(path_text: str, base: Path | None, kind: str) -> Path:
+    """A file a problem names: relative to the problem file, then to the working folder,
+    then among the shipped data (``kind``: ``"urdf"`` - by file name, so ``hrm18`` and
+    ``models/urdf/hrm18.urdf`` both find the shipped model - or ``"mesh"``)."""
+    p = Path(path_text)
+    if p.is_absolute():
+        return p
+    candidates = ([base / p] if base is not None else []) + [Path.cwd() / p]
+    for c in candidates:
+        if c.is_file():
+            return c
+    shipped = shipped_urdf_path(p) if kind == "urdf" else shipped_data_path(p)
+    return shipped if shipped is not None else candidates[0]
+
+
+def _obstacle(f: Fields, index: int, base: Path | None) -> Obstacle:
+    kinds = ("cylinder", "box", "sphere", "capsule", "mesh")
+    kind = f.string("type", choices=kinds)
+    name = f.string("name", f"{kind}_{index}")
+    try:
+        if kind == "sphere":
+            obs = Sphere.make(name, f.vector("center"), f.number("radius", positive=True))
+        elif kind in ("cylinder", "capsule"):
+            cls = Cylinder if kind == "cylinder" else Capsule
+            obs = cls.make(
+                name,
+                f.vector("center"),
+                f.vector("axis", nonzero=True),
+                f.number("radius", positive=True),
+                f.number("length", positive=True),
+            )
+        elif kind == "box":
+            rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0]))
+            size = f.vector("size")
+            if np.any(size <= 0):
+                raise f.error("size", f"must be positive, got {size.tolist()}")
+            obs = Box.make(name, f.vector("center"), size, rpy_matrix(*rpy))
+        else:
+            rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0]))
+            file = _resolve(f.string("file"), base, "mesh")
+            if not file.is_file():
+                raise f.error("file", f"mesh file not found: {file}")
+            obs = Mesh.from_file(
+                name,
+                file,
+                position=f.vector("position", default=[0.0, 0.0, 0.0]),
+                rotation=rpy_matrix(*rpy),
+                scale=f.number("scale", 1.0, positive=True),
+                convex=f.boolean("convex", False),
+            )
+    except BadInputError as exc:
+        if exc.field is None:
+            raise BadInputError(exc.reason, source=f.source, field=f.prefix) from None
+        raise
+    f.check_unknown()
+    return obs
+
+
+def _reference(f: Fields) -> ReferenceSpec:
+    kind = f.string("kind", choices=("waypoints", "sine", "planner"))
+    if kind == "waypoints":
+        spec = ReferenceSpec(kind, points=f.points("points"))
+    elif kind == "sine":
+        spec = ReferenceSpec(
+            kind,
+            amplitude=f.number("amplitude"),
+            wavelength=f.number("wavelength", positive=True),
+            phase_deg=f.number("phase_deg", 0.0),
+            length=f.number("length", positive=True),
+        )
+    else:
+        spec = ReferenceSpec(
+            kind,
+            planner=f.string(
+                "planner", "rrtconnect", choices=("rrtconnect", "rrt", "rrtstar", "prm", "bitstar")
+            ),
+            time_limit=f.number("time_limit", 2.0, positive=True),
+            seed=f.integer("seed", 0, lo=0),
+            range=f.number("range", None, positive=True),
+        )
+    f.check_unknown()
+    return spec
+
+
+def _limits(f: Fields | None) -> Limits:
+    if f is None:
+        return Limits()
+    d = Limits()
+    out = Limits(
+        joint_velocity=f.number("joint_velocity", None, positive=True),
+        joint_acceleration=f.number("joint_acceleration", d.joint_acceleration, positive=True),
+        platform_speed=f.number("platform_speed", d.platform_speed, positive=True),
+        platform_acceleration=f.number(
+            "platform_acceleration", d.platform_acceleration, positive=True
+        ),
+        yaw_rate=f.number("yaw_rate", d.yaw_rate, positive=True),
+        yaw_acceleration=f.number("yaw_acceleration", d.yaw_acceleration, positive=True),
+    )
+    f.check_unknown()
+    return out
+
+
+def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = None) -> Problem:
+    """Parse and validate a problem from TOML text.
+
+    Parameters
+    ----------
+    text : str
+        TOML content.
+    source : str
+        Name of the file, for messages.
+    base_dir : Path, optional
+        Folder relative paths are resolved against (besides the repository root).
+
+    Raises
+    ------
+    BadInputError
+        Naming the file, the field and what is wrong.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInputError(f"not valid TOML ({exc})", source=source) from None
+    top = Fields(data, source)
+    name = top.string("name", Path(source).stem)
+    description = top.string("description", "")
+
+    # robot
+    rf = top.table("robot")
+    urdf_text = rf.string("urdf")
+    urdf = _resolve(urdf_text, base_dir, "urdf")
+    if not urdf.is_file():
+        raise rf.error("urdf", f"URDF file not found: {urdf_text}")
+    link_radius = rf.number("link_radius", None, positive=True)
+    max_bend = rf.raw("max_bend_deg", None)
+    rf.check_unknown()
+
+    bf = top.table("base", {})
+    base_position = bf.vector("position", default=[0.0, 0.0, 0.0])
+    base_yaw = math.radians(bf.number("yaw_deg", 0.0, lo=-360.0, hi=360.0))
+    bf.check_unknown()
+
+    try:
+        robot = HRM.from_urdf(
+            urdf, base_position=base_position, base_yaw=base_yaw, link_radius=link_radius
+        )
+    except BadInputError as exc:
+        raise BadInputError(f"{exc}", source=source, field="robot.urdf") from None
+    if max_bend is not None:
+        if isinstance(max_bend, int | float) and not isinstance(max_bend, bool):
+            values = [float(max_bend)] * robot.n_joints
+        elif isinstance(max_bend, list) and len(max_bend) == robot.n_joints:
+            values = max_bend
+        else:
+            raise rf.error(
+                "max_bend_deg", f"must be a number or a list of {robot.n_joints} numbers"
+            )
+        if not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and 0 < v < 90 for v in values
+        ):
+            raise rf.error("max_bend_deg", f"values must be in (0, 90) deg, got {max_bend!r}")
+        robot = robot.with_max_bend(np.radians(np.array(values, dtype=float)))
+
+    # scene
+    obstacles = [_obstacle(o, i, base_dir) for i, o in enumerate(top.tables("obstacles"))]
+    try:
+        scene = Scene(obstacles)
+    except BadInputError as exc:
+        raise BadInputError(exc.reason, source=source, field="obstacles") from None
+
+    # task
+    tf = top.table("task")
+    kind = tf.string("kind", choices=("traverse", "scan"))
+    if kind == "scan":
+        task = _scan_task(tf, robot, scene)
+    else:
+        goal = tf.vector("goal")
+        tol = tf.number("goal_tolerance", 0.005, positive=True)
+        ref = _reference(tf.table("reference"))
+        tf.check_unknown()
+        task = TraverseTask(goal=goal, goal_tolerance=tol, reference=ref)
+        _check_goal(tf, task, robot, scene, base_position, base_yaw)
+
+    methods_f = top.table("methods", {})
+    methods = {}
+    for key in list(methods_f.data):
+        methods[key] = dict(methods_f.table(key).data)
+
+    limits = _limits(top.table("limits", None))
+    drive = dict(top.table("drive", {}).data)
+    if drive:
+        from hrm_opt.robot.cable import CableDrive
+
+        try:
+            CableDrive(**drive)
+        except TypeError as exc:
+            raise BadInputError(f"{exc}", source=source, field="drive") from None
+        except BadInputError as exc:
+            raise BadInputError(exc.reason, source=source, field=f"drive.{exc.field}") from None
+    top.check_unknown()
+    referenced = [("urdf", urdf)] + [
+        (f"mesh:{o.name}", Path(o.source)) for o in scene.obstacles if getattr(o, "source", None)
+    ]
+    files = {key: hashlib.sha256(p.read_bytes()).hexdigest() for key, p in referenced}
+    return Problem(
+        name=name,
+        robot=robot,
+        scene=scene,
+        task=task,
+        methods=methods,
+        limits=limits,
+        drive=drive,
+        source=source,
+        text=text,
+        base_position=base_position,
+        base_yaw=base_yaw,
+        description=description,
+        files=files,
+    )
+
+
+def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
+    """The ``kind = "scan"`` task: a scan path over a mesh obstacle (see :class:`ScanTask`)."""
+    from hrm_opt.problem.scanpath import scan_from_spec
+
+    target = tf.string("target")
+    names = [o.name for o in scene.obstacles]
+    if target not in names:
+        raise tf.error("target", f"no obstacle named {target!r} (obstacles: {', '.join(names)})")
+    mesh = scene.obstacles[names.index(target)]
+    sf = tf.table("scan")
+    spec = dict(sf.data)
+    vertices, faces = mesh.triangles()
+    try:
+        path = scan_from_spec(spec, vertices, faces)
+        path.validate(sf.source)
+    except BadInputError as exc:
+        key = exc.field if exc.field and exc.field.isidentifier() else ""
+        field = f"task.scan.{key}" if key else "task.scan"
+        raise BadInputError(exc.reason, source=sf.source, field=field) from None
+    except ValueError as exc:
+        raise BadInputError(str(exc), source=sf.source, field="task.scan") from None
+    if robot.has_platform:
+        raise tf.error("kind", "scan problems need a fixed-base model (e.g. hrm16.urdf)")
+    raw = tf.raw("initial", None)
+    if raw is None:
+        initial = np.zeros(robot.nq)
+    else:
+        initial = np.asarray(raw, dtype=float) if isinstance(raw, list) else np.array([])
+        if initial.shape != (robot.nq,) or not np.all(np.isfinite(initial)):
+            raise tf.error("initial", f"must be a list of {robot.nq} joint angles [rad]")
+    lam_c = tf.number("lambda_confined", 0.5, positive=True, hi=1.0)
+    lam_w = tf.number("lambda_work", 1.0, positive=True, hi=1.0)
+    n_conf = tf.integer("confined_joints", -1, lo=-1)
+    if n_conf > robot.n_joints:
+        raise tf.error("confined_joints", f"at most {robot.n_joints}, got {n_conf}")
+    if n_conf < 0:
+        n_conf = _confined_joints(robot, scene, initial, target)
+    task = ScanTask(
+        target=target,
+        spec=spec,
+        path=path,
+        initial=initial,
+        confined_joints=n_conf,
+        lambda_confined=lam_c,
+        lambda_work=lam_w,
+        position_tolerance=tf.number("position_tolerance", 1e-3, positive=True),
+        axis_tolerance_deg=tf.number("axis_tolerance_deg", 2.0, positive=True, hi=90.0),
+        orientation=tf.boolean("orientation", True),
+        on_failure=tf.string("on_failure", "continue", choices=("continue", "stop")),
+    )
+    tf.check_unknown()
+    return task
+
+
+def _confined_joints(robot: HRM, scene: Scene, q, target: str, reach: float = 0.1) -> int:
+    """Leading joints whose centres lie within ``reach`` [m] of a link-radius-grown obstacle
+    other than the scanned one (the confined region of eq. (16), from the obstacle layout)."""
+    others = [o for o in scene.obstacles if o.name != target]
+    if not others:
+        return 0
+    nodes = robot.nodes(q)[: robot.n_joints]  # joint j at node P_{j-1}
+    d = np.min([o.signed_distance(nodes) for o in others], axis=0) - robot.link_radius
+    confined = np.flatnonzero(d < reach)
+    return int(confined.max() + 1) if len(confined) else 0
+
+
+def _check_goal(tf: Fields, task, robot: HRM, scene: Scene, base_position, base_yaw) -> None:
+    goal = task.goal
+    if len(scene):
+        dists = [o.signed_distance(goal[None])[0] for o in scene]
+        i = int(np.argmin(dists))
+        if dists[i] < 0:
+            raise tf.error("goal", f"lies inside obstacle '{scene.obstacles[i].name}'")
+        if dists[i] < robot.link_radius:
+            raise tf.error(
+                "goal",
+                f"is {dists[i] * 1000:.1f} mm from obstacle '{scene.obstacles[i].name}', closer "
+                f"than the link radius ({robot.link_radius * 1000:.1f} mm): the tip cannot get "
+                "there",
+            )
+    heading = np.array([math.cos(base_yaw), math.sin(base_yaw), 0.0])
+    if robot.has_platform:
+        jt = robot.platform_joint_ids[0]
+        iq = robot.model.joints[jt].idx_q
+        lo, hi = robot.model.lowerPositionLimit[iq], robot.model.upperPositionLimit[iq]
+    else:
+        lo = hi = 0.0
+    rel = goal - base_position
+    t = float(np.clip(rel @ heading, lo, hi))
+    gap = float(np.linalg.norm(rel - t * heading))
+    if gap > robot.arm_length + 1e-9:
+        raise tf.error(
+            "goal",
+            f"out of reach: {gap:.3f} m from the nearest base position, the arm is "
+            f"{robot.arm_length:.3f} m long (base travel {lo:.2f}..{hi:.2f} m)",
+        )
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Load and validate a problem file, or a shipped problem by name.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file, or the name of a shipped problem (``"paper_cylinders"``; see
+        :func:`hrm_opt.problem.shipped.shipped_problems`) when no such file exists.
+
+    Raises
+    ------
+    BadInputError
+        If the file is missing, unreadable or malformed (message names the field).
+    """
+    path = Path(path)
+    if not path.is_file():
+        shipped = shipped_problem_path(str(path))
+        if shipped is None:
+            raise BadInputError(
+                "problem file not found (nor a shipped problem's name; `hrm-opt problems` "
+                "lists them)",
+                source=str(path),
+            )
+        path = shipped
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInputError(f"cannot read file ({exc})", source=str(path)) from None
+    return parse_problem(text, source=str(path), base_dir=path.parent)
+
+
+def dumps_problem_summary(problem: Problem) -> str:
+    """JSON summary of a problem (for logs)."""
+    return json.dumps(problem.summary())
