@@ -200,7 +200,7 @@ view.vis.render_static()  # the meshcat scene, embedded
         (
             "code",
             """\
-from hrm_opt.methods.scan.ik import table_iii
+from hrm_opt.methods.scan.table_iii import table_iii
 for method in ("heuristic", "qp", "nlp"):
     for row in table_iii(method, n_targets=20, tolerances=(1e-2, 1e-4, 1e-6), limits_deg=(60, 20)):
         print(f"{method:<9} D = {1e3 * row['tolerance_m']:g} mm, {row['limit_deg']:.0f} deg: "

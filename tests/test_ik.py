@@ -8,8 +8,11 @@ import numpy as np
 import pytest
 
 from hrm_opt.geometry.scene import Scene, Sphere
-from hrm_opt.methods.scan.ik import IkOptions, NlpIk, QpIk, link_points, table_iii
+from hrm_opt.methods.scan.ik import IkOptions, link_points
+from hrm_opt.methods.scan.nlp_ik import NlpIk
+from hrm_opt.methods.scan.qp_ik import QpIk
 from hrm_opt.methods.scan.serpentine import sample_configurations
+from hrm_opt.methods.scan.table_iii import table_iii
 from hrm_opt.problem.problem import Problem
 from hrm_opt.robot.model import HRM
 

@@ -113,12 +113,12 @@ def test_bad_options_are_rejected(cylinders):
 
 
 def test_nan_iterate_is_reported():
-    from hrm_opt.methods.traverse.nlp import finish_optimised
+    from hrm_opt.methods.traverse.path_problem import plan_from_solution
 
     class _Po:
         pass
 
-    plan = finish_optimised(
+    plan = plan_from_solution(
         None,
         _Po(),
         {"x": np.full(3, np.nan), "p": None, "active": np.zeros(0, bool), "nan": True,

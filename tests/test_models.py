@@ -18,7 +18,7 @@ from .conftest import URDF_DIR
 def test_committed_models_equal_generator_output(fname):
     committed = (URDF_DIR / fname).read_text()
     assert committed == hrm_urdf(DEFAULT_MODELS[fname]), (
-        f"models/urdf/{fname} is stale: run `python -m hrm_opt.robot.urdf write models/urdf`"
+        f"models/urdf/{fname} is stale: run `hrm-opt model write models/urdf`"
     )
     assert shipped_urdf_path(fname).read_text() == committed  # the package data is that file
 
@@ -95,12 +95,12 @@ def test_bad_specs_are_rejected():
 
 
 def test_module_cli_writes_models(tmp_path):
-    from hrm_opt.robot.urdf import main
+    from hrm_opt.apps.cli import main
 
-    assert main(["write", str(tmp_path)]) == 0
+    assert main(["model", "write", str(tmp_path)]) == 0
     for fname in DEFAULT_MODELS:
         assert (tmp_path / fname).read_text() == (URDF_DIR / fname).read_text()
     out = tmp_path / "x.urdf"
-    assert main(["generate", "--joints", "6", "-o", str(out)]) == 0
+    assert main(["model", "generate", "--joints", "6", "-o", str(out)]) == 0
     assert HRM.from_urdf(out).n_joints == 6
-    assert main(["generate", "--link-length", "-1"]) == 2
+    assert main(["model", "generate", "--link-length", "-1"]) == 2

@@ -17,8 +17,8 @@ from hrm_opt.methods.scan.serpentine import (
     sample_configurations,
     serpentine_ik,
     serpentine_ik_batch,
-    table_iii,
 )
+from hrm_opt.methods.scan.table_iii import heuristic_table_iii
 
 L = 0.1285
 N = 8
@@ -407,7 +407,7 @@ def test_collides_damped_step_is_accepted():
 
 
 def test_table_iii_small():
-    rows = table_iii(n_targets=20)
+    rows = heuristic_table_iii(n_targets=20)
     assert len(rows) == 15
     keys = {
         "tolerance_m",

@@ -264,12 +264,14 @@ def bench_scan(repeats: int) -> list[Measurement]:
         _stats("scan", f"heuristic IK, batch of {B} (per solve)", np.array(bt) / B,
                1e3 / 20000, solves_per_s=float(B / np.median(bt)))
     )  # fmt: skip
-    from hrm_opt.methods.scan.runner import ScanOptions, _solver
+    from hrm_opt.methods.scan.nlp_ik import NlpIk
+    from hrm_opt.methods.scan.qp_ik import QpIk
+    from hrm_opt.methods.scan.runner import ScanOptions
 
     prob = load_problem("blade_scan_vertical")
     path = prob.task.path
-    for method in ("nlp", "qp"):
-        solver, _ = _solver(prob, method, ScanOptions())
+    for method, cls in (("nlp", NlpIk), ("qp", QpIk)):
+        solver = cls(prob, ScanOptions().ik_options())
         ts, q = [], prob.task.initial
         for k in range(len(path)):
             r = solver.solve(path.positions[k], path.axes[k], q)
@@ -339,7 +341,7 @@ PAPER_TABLE_III = {
 
 def bench_table_iii(repeats: int) -> list[Measurement]:
     """Table III for the heuristic, ``qp`` and ``nlp``: 200 targets per cell (20 quick)."""
-    from hrm_opt.methods.scan.ik import table_iii
+    from hrm_opt.methods.scan.table_iii import table_iii
 
     n = 200 if repeats > 3 else 20
     out = []

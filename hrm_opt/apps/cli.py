@@ -81,11 +81,49 @@ def _cmd_model_info(args) -> int:
     return EXIT_OK
 
 
+def _cmd_model_write(args) -> int:
+    from hrm_opt.robot.urdf import write_default_models
+
+    for path in write_default_models(args.folder):
+        print(path)
+    return EXIT_OK
+
+
+def _cmd_model_generate(args) -> int:
+    from pathlib import Path
+
+    from hrm_opt.robot.urdf import HRMSpec, PlatformSpec, hrm_urdf
+
+    try:
+        spec = HRMSpec(
+            name=args.name,
+            n_joints=args.joints,
+            link_length=args.link_length,
+            link_radius=args.link_radius,
+            joint_limit_deg=args.joint_limit_deg,
+            platform=PlatformSpec() if args.platform else None,
+        )
+    except ValueError as exc:
+        raise BadInputError(str(exc), field="model generate") from None
+    text = hrm_urdf(spec)
+    if args.output == "-":
+        sys.stdout.write(text)
+    else:
+        Path(args.output).write_text(text)
+    return EXIT_OK
+
+
 # ---------------------------------------------------------------- solve
 def _cmd_solve(args) -> int:
-    from hrm_opt.methods import solve
+    from hrm_opt.methods import available_methods, solve
     from hrm_opt.problem.problem import load_problem
 
+    known = available_methods("all")
+    if args.method not in known:
+        raise BadInputError(
+            f"unknown method {args.method!r}; valid: {', '.join(known)} (`hrm-opt methods`)",
+            field="--method",
+        )
     problem = load_problem(args.problem)
     options = problem.method_options(args.method)
     if args.qp_solver:
@@ -144,6 +182,34 @@ def _cmd_solve(args) -> int:
         result.save(args.json)
         print(f"result       {args.json}")
     return EXIT_OK if result.success else EXIT_FAILED
+
+
+# ---------------------------------------------------------------- problems, methods
+def _cmd_problems(args) -> int:
+    from hrm_opt.problem.shipped import shipped_problems
+
+    rows = shipped_problems()
+    if args.json:
+        print(json.dumps([{"name": p.name, "kind": p.kind, "description": p.description}
+                          for p in rows], indent=2))  # fmt: skip
+        return EXIT_OK
+    width = max(len(p.name) for p in rows)
+    for p in rows:
+        print(f"{p.name:<{width}}  {p.kind:<8}  {p.description}")
+    return EXIT_OK
+
+
+def _cmd_methods(args) -> int:
+    from hrm_opt.methods import registered_methods
+
+    rows = registered_methods()
+    if args.json:
+        print(json.dumps([{"name": m.name, "kind": m.kind, "summary": m.summary,
+                           "color": m.color, "module": m.module} for m in rows], indent=2))  # fmt: skip
+        return EXIT_OK
+    for m in rows:
+        print(f"{m.name:<10} {m.kind:<8}  {m.summary}")
+    return EXIT_OK
 
 
 # ---------------------------------------------------------------- bench
@@ -300,6 +366,18 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("urdf", help="URDF file")
     info.add_argument("--json", action="store_true", help="print JSON instead of text")
     info.set_defaults(func=_cmd_model_info)
+    write = model_sub.add_parser("write", help="(re)write the shipped models (hrm16, hrm18)")
+    write.add_argument("folder", help="target folder, e.g. models/urdf")
+    write.set_defaults(func=_cmd_model_write)
+    gen = model_sub.add_parser("generate", help="generate the URDF of a chain of universal joints")
+    gen.add_argument("--name", default="hrm")
+    gen.add_argument("--joints", type=int, default=8, help="number of universal joints")
+    gen.add_argument("--link-length", type=float, default=0.1285, help="L_D [m]")
+    gen.add_argument("--link-radius", type=float, default=0.05, help="d_w [m]")
+    gen.add_argument("--joint-limit-deg", type=float, default=60.0, help="[deg]")
+    gen.add_argument("--platform", action="store_true", help="add the 2-DOF mobile platform")
+    gen.add_argument("-o", "--output", default="-", help="file, or - for stdout")
+    gen.set_defaults(func=_cmd_model_generate)
 
     env = sub.add_parser("envelope", help="size of one corner's 3DSE and of the pipeline")
     env.add_argument(
@@ -315,12 +393,18 @@ def build_parser() -> argparse.ArgumentParser:
     env.add_argument("--plot", metavar="FILE.png", help="draw the corner")
     env.set_defaults(func=_cmd_envelope)
 
-    from hrm_opt.methods import available_methods
+    probs = sub.add_parser("problems", help="list the shipped problems")
+    probs.add_argument("--json", action="store_true", help="print JSON instead of text")
+    probs.set_defaults(func=_cmd_problems)
+
+    meth = sub.add_parser("methods", help="list the registered methods")
+    meth.add_argument("--json", action="store_true", help="print JSON instead of text")
+    meth.set_defaults(func=_cmd_methods)
 
     solve_p = sub.add_parser("solve", help="solve a problem with a method, certified")
-    solve_p.add_argument("problem", help="problem file (TOML)")
+    solve_p.add_argument("problem", help="problem file (TOML) or a shipped problem's name")
     solve_p.add_argument(
-        "--method", required=True, choices=available_methods("all"), help="planning method"
+        "--method", required=True, help="planning method (`hrm-opt methods` lists them)"
     )
     solve_p.add_argument("--seed", type=int, default=None, help="random seed")
     solve_p.add_argument("--json", metavar="FILE", help="write the JSON result here")
@@ -336,7 +420,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve_p.set_defaults(func=_cmd_solve)
 
     view = sub.add_parser("view", help="show a problem and results in the browser (meshcat)")
-    view.add_argument("problem", help="problem file (TOML)")
+    view.add_argument("problem", help="problem file (TOML) or a shipped problem's name")
     view.add_argument("--result", action="append", metavar="R.json", help="a JSON result")
     view.add_argument("--html", metavar="FILE", help="write a static HTML file instead")
     view.add_argument("--animate", action="store_true", help="animate the first success")

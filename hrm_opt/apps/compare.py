@@ -24,12 +24,10 @@ from hrm_opt.result import Result
 
 __all__ = ["compare", "summarize", "MethodSummary", "paired", "format_table"]
 
-DEFAULT_METHODS = ("inflation", "pipeline", "geometric", "nlp", "sqp")
-
 
 def compare(
     problems: Iterable,
-    methods: Sequence[str] = DEFAULT_METHODS,
+    methods: Sequence[str] | None = None,
     *,
     seed: int | None = None,
     options: dict | None = None,
@@ -41,7 +39,7 @@ def compare(
     ----------
     problems : iterable of Problem
     methods : sequence of str
-        Method names (default all five traverse methods).
+        Method names (default: every registered method of each problem's task kind).
     seed : int, optional
         Seed passed to every solve (default: each problem's own).
     options : dict, optional
@@ -54,12 +52,13 @@ def compare(
     list of Result
         In problem-major order.
     """
-    from hrm_opt.methods import solve
+    from hrm_opt.methods import available_methods, solve
 
     options = options or {}
     out = []
     for problem in problems:
-        for m in methods:
+        names = methods if methods is not None else available_methods(problem.task.kind)
+        for m in names:
             r = solve(problem, m, seed=seed, options=options.get(m))
             out.append(r)
             if progress is not None:

@@ -30,7 +30,7 @@ def overview_plot(problem, results, path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hrm_opt.apps.viewer import METHOD_COLORS
+    from hrm_opt.methods.registry import method_color
 
     fig, ax = plt.subplots(figsize=(9, 4.2))
     for o in problem.scene.obstacles:
@@ -39,7 +39,7 @@ def overview_plot(problem, results, path) -> None:
         for t in tri[:: max(1, len(tri) // 400)]:
             ax.fill(t[:, 0], t[:, 1], color="0.6", lw=0, alpha=0.5)
     for r in results:
-        c = f"#{METHOD_COLORS.get(r.method, 0x17BECF):06x}"
+        c = method_color(r.method)
         if r.reference is not None and r.method == "geometric":
             ref = np.asarray(r.reference)
             ax.plot(ref[:, 0], ref[:, 1], ":", color="0.3", lw=1, label="reference (OMPL)")

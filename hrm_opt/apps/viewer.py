@@ -21,21 +21,18 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SceneView", "ARM_COLOR", "METHOD_COLORS", "view_results"]
+__all__ = ["SceneView", "ARM_COLOR", "view_results"]
 
 #: colour of the arm's links (the browser test looks for it)
 ARM_COLOR = (0.95, 0.55, 0.05)
 OBSTACLE_COLOR = 0x8C9AA8
-METHOD_COLORS = {
-    "inflation": 0xD62728,
-    "pipeline": 0x9467BD,
-    "geometric": 0x1F77B4,
-    "nlp": 0x2CA02C,
-    "sqp": 0xFF7F0E,
-    "heuristic": 0x1F77B4,
-    "qp": 0xFF7F0E,
-    "reference": 0x7F7F7F,
-}
+
+
+def _color(method: str) -> int:
+    """A method's registered display colour as ``0xRRGGBB``."""
+    from hrm_opt.methods.registry import method_color
+
+    return int(method_color(method)[1:], 16)
 
 
 def _rgb_int(c) -> int:
@@ -163,7 +160,7 @@ class SceneView:
         the 3DSE of ``corners`` (node indices), and show its first configuration."""
         import meshcat.geometry as g
 
-        color = METHOD_COLORS.get(result.method, 0x17BECF)
+        color = _color(result.method)
         base = f"methods/{result.method}"
         if getattr(self.problem.task, "kind", "") == "scan":
             path = self.problem.task.path
@@ -178,7 +175,7 @@ class SceneView:
         elif result.nodes is not None:
             self.add_polyline(base, result.nodes, color)
         if result.reference is not None and len(result.reference) > 1:
-            self.add_polyline("reference", result.reference, METHOD_COLORS["reference"], 1.5)
+            self.add_polyline("reference", result.reference, _color("reference"), 1.5)
         cert = result.certificate or {}
         pair = cert.get("clearance_points") or []
         if len(pair) == 2 and all(p is not None for p in pair):

@@ -8,7 +8,6 @@ through the independent certifier and builds the :class:`~hrm_opt.result.Result`
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -20,56 +19,9 @@ from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.result import Result, Status
 
-__all__ = ["PathPlan", "parse_options", "finish_traverse"]
+__all__ = ["PathPlan", "finish_traverse"]
 
 log = logging.getLogger(__name__)
-
-
-def parse_options(cls, mapping: dict | None, where: str):
-    """Build an options dataclass from a mapping, rejecting unknown keys and bad types.
-
-    Parameters
-    ----------
-    cls : dataclass type
-    mapping : dict or None
-    where : str
-        Dotted location for messages, e.g. ``"methods.geometric"``.
-    """
-    mapping = dict(mapping or {})
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(mapping) - set(fields))
-    if unknown:
-        raise BadInputError(
-            f"unknown option; valid options: {', '.join(sorted(fields))}",
-            field=f"{where}.{unknown[0]}",
-        )
-    defaults = cls()
-    values = {}
-    for key, value in mapping.items():
-        default = getattr(defaults, key)
-        if isinstance(default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(default, int) and not isinstance(default, bool):
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        elif isinstance(default, float) or default is None:
-            ok = isinstance(value, int | float) and not isinstance(value, bool)
-            if ok:
-                value = float(value)
-                ok = np.isfinite(value)
-        elif isinstance(default, str):
-            ok = isinstance(value, str)
-        else:
-            ok = True
-        if not ok:
-            raise BadInputError(
-                f"has the wrong type or value {value!r} (default {default!r})",
-                field=f"{where}.{key}",
-            )
-        values[key] = value
-    try:
-        return cls(**values)
-    except (ValueError, BadInputError) as exc:
-        raise BadInputError(str(exc), field=where) from None
 
 
 @dataclass

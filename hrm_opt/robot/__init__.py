@@ -10,7 +10,7 @@
     the cable drive ``f2`` (eq. (3)-(6)): lengths, Jacobian, inverse.
 ``urdf``
     the URDF generator for chains of universal joints
-    (``python -m hrm_opt.robot.urdf write models/urdf``).
+    (``hrm-opt model write models/urdf``).
 
 Imports: only :mod:`hrm_opt.exceptions` and :mod:`hrm_opt.constants` of the package.
 """

@@ -43,6 +43,7 @@ import numpy as np
 from hrm_opt._version import __version__
 from hrm_opt.apps.batch.store import ResultStore, RunRecord, check_store
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.methods.registry import get_method
 
 __all__ = [
     "RunSpec",
@@ -75,14 +76,6 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 GROUP_KEYS = ("method", "problem", "options", "seed", "host")
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_OPTION_CLASSES = {
-    ("traverse", "inflation"): ("hrm_opt.methods.traverse.inflation", "InflationOptions"),
-    ("traverse", "geometric"): ("hrm_opt.methods.traverse.geometric", "GeometricOptions"),
-    ("traverse", "pipeline"): ("hrm_opt.methods.traverse.pipeline", "PipelineOptions"),
-    ("traverse", "nlp"): ("hrm_opt.methods.traverse.nlp", "NlpOptions"),
-    ("traverse", "sqp"): ("hrm_opt.methods.traverse.sqp", "SqpOptions"),
-    ("scan", "*"): ("hrm_opt.methods.scan.runner", "ScanOptions"),
-}
 
 
 # ---------------------------------------------------------------- run ids and specs
@@ -156,6 +149,9 @@ class RunSpec:
     options : dict
         Options set on top of the problem's ``[methods.<method>]`` table.
     seed : int
+    method_module : str
+        Module that registered the method; the worker imports it first, so methods
+        registered outside the package run in workers too.
     """
 
     id: str
@@ -167,6 +163,7 @@ class RunSpec:
     method: str
     options: dict
     seed: int
+    method_module: str = ""
 
     def to_worker(self) -> dict:
         """The JSON-ready spec a worker process reads (see :mod:`hrm_opt.apps.batch.executors`)."""
@@ -179,6 +176,7 @@ class RunSpec:
             "method": self.method,
             "options": self.options,
             "seed": self.seed,
+            "method_module": self.method_module,
         }
 
 
@@ -345,12 +343,8 @@ class BatchPlan:
 
 
 def _option_class(kind: str, method: str):
-    entry = _OPTION_CLASSES.get((kind, method)) or _OPTION_CLASSES.get((kind, "*"))
-    if entry is None:
-        return None
-    import importlib
 
-    return getattr(importlib.import_module(entry[0]), entry[1])
+    return get_method(method, kind).options
 
 
 def _check_options(bp: BatchProblem, method: str, combo: dict) -> dict:
@@ -358,8 +352,6 @@ def _check_options(bp: BatchProblem, method: str, combo: dict) -> dict:
     from hrm_opt.methods import parse_options
 
     cls = _option_class(bp.problem.task.kind, method)
-    if cls is None:  # a method without a known options class: the worker validates
-        return dict(combo)
     merged = {**bp.problem.method_options(method), **combo}
     try:
         opts = parse_options(cls, merged, f"methods.{method}")
@@ -449,6 +441,7 @@ def plan_batch(
                             method=m,
                             options=opts,
                             seed=int(s),
+                            method_module=get_method(m, kind).module,
                         )
                     )
     return plan

@@ -254,6 +254,7 @@ def _fault(spec: dict) -> None:
 
 
 def _solve(spec: dict) -> dict:
+    import importlib
     from pathlib import Path
 
     from hrm_opt.methods import solve
@@ -263,6 +264,8 @@ def _solve(spec: dict) -> dict:
     problem = parse_problem(
         spec["text"], source=spec["source"], base_dir=Path(base) if base else None
     )
+    if spec.get("method_module"):  # registers the method (a plugin's, too)
+        importlib.import_module(spec["method_module"])
     options = problem.method_options(spec["method"])
     options.update(spec.get("options") or {})
     return solve(problem, spec["method"], seed=int(spec["seed"]), options=options).to_dict()

@@ -1,17 +1,10 @@
-"""Scan methods: the tip follows a scan path with a fixed base, one IK per scan point.
+"""What the scan methods share: options, the point-by-point loop, certification.
 
-``heuristic``
-    The paper's serpentine IK (eq. 15) with the regional bend limits of eq. (16)
-    (:mod:`hrm_opt.methods.scan.serpentine`); each update's collision risk is assessed with the 3DSE
-    of every corner against the obstacles (coal, :func:`hrm_opt.geometry.envelope_prisms.path_clearance`)
-    and a colliding update is damped (see :func:`hrm_opt.methods.scan.serpentine.serpentine_ik`).
-``nlp``
-    IPOPT over the joint angles (:class:`hrm_opt.methods.scan.ik.NlpIk`).
-``qp``
-    Differential IK through qpsolvers (:class:`hrm_opt.methods.scan.ik.QpIk`).
-
-Every scan is certified by :func:`hrm_opt.certify.certifier.certify_scan` (every configuration
-and the straight joint-space moves between consecutive ones).
+A scan method (``heuristic``, ``nlp``, ``qp``: :mod:`.heuristic`, :mod:`.nlp_ik`,
+:mod:`.qp_ik`) provides a point solver; :func:`run_scan` solves every scan point from the
+previous configuration and certifies the whole scan with
+:func:`hrm_opt.certify.certify_scan` (every configuration and the straight joint-space
+moves between consecutive ones).
 """
 
 from __future__ import annotations
@@ -22,13 +15,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from hrm_opt.methods.base import parse_options
+from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.scan.ik import IkOptions
 from hrm_opt.result import Result, Status
 
-__all__ = ["ScanOptions", "solve_scan", "SCAN_METHODS", "joint_motion"]
-
-SCAN_METHODS = ("heuristic", "nlp", "qp")
+__all__ = ["ScanOptions", "run_scan", "point_solver", "joint_motion"]
 
 
 @dataclass(frozen=True)
@@ -72,100 +63,45 @@ def joint_motion(problem, initial, qs) -> dict:
     }
 
 
-class _Heuristic:
-    def __init__(self, problem, options: ScanOptions):
-        from hrm_opt.methods.scan.serpentine import SerpentineOptions
-
-        self.problem = problem
-        robot = problem.robot
-        self.robot = robot
-        self.limits = problem.task.bend_limits(robot)
-        self.opts = SerpentineOptions(
-            tolerance=options.tolerance, max_iterations=options.heuristic_iterations
-        )
-        self.margin = options.margin
-        self.check = options.collision_check and len(problem.scene) > 0
-        self.build_time_s = 0.0
-        base = robot.base_placement()
-        self.heading = np.asarray(base.rotation)[:, 0]
-
-    def collides(self, nodes) -> bool:
-        from hrm_opt.geometry.envelope_prisms import path_clearance
-
-        c = path_clearance(
-            nodes, self.robot.link_length, self.robot.link_radius, self.problem.scene,
-            heading=self.heading,
-        )  # fmt: skip
-        return c.distance < self.margin
-
-    def solve(self, target, axis, q_prev):
-        from hrm_opt.methods.scan.ik import IkResult
-        from hrm_opt.methods.scan.serpentine import serpentine_ik
-
-        t0 = time.perf_counter()
-        robot = self.robot
-        nodes0 = robot.nodes(q_prev)
-        res = serpentine_ik(
-            nodes0,
-            target,
-            robot.link_length,
-            self.limits,
-            heading=self.heading,
-            tip_direction=axis if self.problem.task.orientation else None,
-            options=self.opts,
-            collides=self.collides if self.check else None,
-        )
-        q = robot.q_from_nodes(res.nodes, strict=False)
-        d = res.nodes[-1] - res.nodes[-2]
-        e_a = math.acos(max(-1.0, min(1.0, float(d @ axis) / np.linalg.norm(d))))
-        if not self.problem.task.orientation:
-            e_a = 0.0
-        return IkResult(
-            q, bool(res.converged), float(res.error), e_a, int(res.iterations),
-            time.perf_counter() - t0, f"heuristic: {res.message}",
-        )  # fmt: skip
-
-
 _SOLVERS: dict = {}
 
 
-def _solver(problem, method: str, options: ScanOptions):
+def point_solver(problem, method: str, make, options: ScanOptions):
+    """The cached per-point solver ``make(problem, options)`` of a scan method; returns
+    ``(solver, built)``. Every point solver has ``solve(target, axis, q_prev) ->
+    IkResult`` and ``build_time_s``."""
     key = (id(problem), problem.content_hash, method, options)
     if key not in _SOLVERS:
-        if method == "heuristic":
-            s = _Heuristic(problem, options)
-        elif method == "nlp":
-            from hrm_opt.methods.scan.ik import NlpIk
-
-            s = NlpIk(problem, options.ik_options())
-        else:
-            from hrm_opt.methods.scan.ik import QpIk
-
-            s = QpIk(problem, options.ik_options())
         if len(_SOLVERS) > 8:
             _SOLVERS.pop(next(iter(_SOLVERS)))
-        _SOLVERS[key] = (s, True)
-        return s, True
-    return _SOLVERS[key][0], False
+        _SOLVERS[key] = make(problem, options)
+        return _SOLVERS[key], True
+    return _SOLVERS[key], False
 
 
-def solve_scan(problem, method: str, options=None, seed: int = 0) -> Result:
-    """Run a scan method over every scan point and certify the whole scan."""
+def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) -> Result:
+    """Solve every scan point with the method's point solver and certify the whole scan.
+
+    Parameters
+    ----------
+    problem : Problem
+        A ``kind = "scan"`` problem.
+    method : str
+        The method's name (for the result and the solver cache).
+    make : callable
+        ``make(problem, options)`` -> point solver (see :func:`point_solver`).
+    options : ScanOptions
+    seed : int
+    """
     from hrm_opt.certify.certifier import certify_scan
 
-    opts = (
-        options
-        if isinstance(options, ScanOptions)
-        else parse_options(ScanOptions, options, f"methods.{method}")
-    )
+    opts = options
     task = problem.task
     path = task.path
     try:
-        solver, built = _solver(problem, method, opts)
-    except ValueError as exc:  # e.g. a QP backend that is not installed
-        from hrm_opt.exceptions import BadInputError
-
-        raise BadInputError(str(exc), field=f"methods.{method}") from None
+        solver, built = point_solver(problem, method, make, opts)
+    except BadInputError as exc:  # e.g. a QP backend that is not installed
+        raise BadInputError(exc.reason, field=f"methods.{method}.{exc.field}") from None
     n = len(path)
     qs = np.full((n, problem.robot.nq), np.nan)
     q_prev = np.asarray(task.initial, dtype=float)

@@ -124,7 +124,6 @@ toward the nearly straight solutions.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -138,8 +137,6 @@ __all__ = [
     "sample_configurations",
     "serpentine_ik",
     "serpentine_ik_batch",
-    "table_iii",
-    "table_row",
 ]
 
 #: slack added to every limit when *accepting* a direction as inside a cone [rad]
@@ -1032,83 +1029,3 @@ def serpentine_ik_batch(
             if d is not None:
                 d = d[:, keep]
     return {"nodes": out_nodes, "iterations": out_it, "error": out_err, "converged": out_conv}
-
-
-# ------------------------------------------------------------------ Table III
-
-
-def table_iii(
-    n_targets: int = 200,
-    tolerances: Sequence[float] = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
-    limits_deg: Sequence[float] = (60, 40, 20),
-    seed: int = 0,
-    link_length: float = 0.1285,
-    n_links: int = 8,
-    *,
-    forward_cones: bool = True,
-) -> list[dict[str, float]]:
-    """Reproduce the paper's Table III: iterations and time per solve vs ``D`` and limit.
-
-    For each limit, ``n_targets`` random configurations with every bend uniform in its
-    cone (:func:`sample_configurations`, seeded) give reachable tip targets; each is
-    solved from the straight arm along the heading ``+x`` with single
-    :func:`serpentine_ik` calls, timed with ``time.perf_counter``.
-
-    Parameters
-    ----------
-    n_targets : int
-        Targets per limit (the same targets for every tolerance).
-    tolerances : sequence of float
-        Tip tolerances ``D`` [m].
-    limits_deg : sequence of float
-        Bend limit of every joint [deg].
-    seed : int
-        Seed of the target generator.
-    link_length : float
-        ``L`` [m].
-    n_links : int
-        ``N``.
-    forward_cones : bool
-        Cone convention (see :class:`SerpentineOptions`).
-
-    Returns
-    -------
-    list of dict
-        One row per (limit, tolerance), limits outer: ``tolerance_m``, ``limit_deg``,
-        ``success_rate`` (fraction converged), ``iterations_median``,
-        ``iterations_p95``, ``time_median_ms``, ``time_p95_ms``.
-    """
-    straight = np.zeros((n_links + 1, 3))
-    straight[:, 0] = link_length * np.arange(n_links + 1)
-    rows = []
-    for k, lim_deg in enumerate(limits_deg):
-        lim = np.full(n_links, math.radians(lim_deg))
-        cfg = sample_configurations(n_targets, lim, link_length, rng=seed + 1000 * k)
-        targets = cfg[:, -1]
-        for tol in tolerances:
-            opts = SerpentineOptions(tolerance=tol, forward_cones=forward_cones)
-            its = np.empty(n_targets)
-            ts = np.empty(n_targets)
-            ok = np.empty(n_targets, dtype=bool)
-            for j in range(n_targets):
-                t0 = time.perf_counter()
-                r = serpentine_ik(straight, targets[j], link_length, lim, options=opts)
-                ts[j] = time.perf_counter() - t0
-                its[j] = r.iterations
-                ok[j] = r.converged
-            rows.append(table_row(tol, lim_deg, ok, its, ts))
-    return rows
-
-
-def table_row(tolerance: float, limit_deg: float, ok, iterations, times_s) -> dict[str, float]:
-    """One Table III row from per-target outcomes (converged flags, iterations, times [s])."""
-    ok, its, ts = np.asarray(ok, bool), np.asarray(iterations, float), np.asarray(times_s, float)
-    return {
-        "tolerance_m": float(tolerance),
-        "limit_deg": float(limit_deg),
-        "success_rate": float(ok.mean()),
-        "iterations_median": float(np.median(its)),
-        "iterations_p95": float(np.percentile(its, 95)),
-        "time_median_ms": float(np.median(ts) * 1e3),
-        "time_p95_ms": float(np.percentile(ts, 95) * 1e3),
-    }

@@ -43,8 +43,10 @@ import numpy as np
 
 from hrm_opt.geometry.envelope import envelope_points, segment_points
 from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
-from hrm_opt.methods.base import PathPlan, parse_options
+from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
+from hrm_opt.methods.registry import register_method
 from hrm_opt.result import Status
 from hrm_opt.robot.model import rotation_about
 
@@ -349,11 +351,7 @@ def get_checker(problem) -> CornerChecker:
 
 def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
     """Plan the reference, then Algorithm 1; see the module docstring."""
-    opts = (
-        options
-        if isinstance(options, GeometricOptions)
-        else parse_options(GeometricOptions, options, "methods.geometric")
-    )
+    opts = as_options(GeometricOptions, options, "methods.geometric")
     robot = problem.robot
     ref_spec = problem.task.reference
     planner_opts = None
@@ -412,3 +410,13 @@ def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
         timings=timings,
         stats=stats,
     )
+
+
+register_method(
+    "geometric",
+    "traverse",
+    GeometricOptions,
+    solve_geometric,
+    color="#1f77b4",
+    summary="the paper's Algorithm 1: 3DSE checks with node rotations and eq. (14)",
+)

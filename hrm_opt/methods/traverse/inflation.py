@@ -16,8 +16,10 @@ import time
 from dataclasses import dataclass
 
 from hrm_opt.geometry.tracking import discretize
-from hrm_opt.methods.base import PathPlan, parse_options
+from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, plan_reference
+from hrm_opt.methods.registry import register_method
 from hrm_opt.result import Status
 
 __all__ = ["InflationOptions", "solve_inflation"]
@@ -47,11 +49,7 @@ class InflationOptions:
 
 def solve_inflation(problem, options=None, seed: int = 0) -> PathPlan:
     """Plan among inflated obstacles; see the module docstring."""
-    opts = (
-        options
-        if isinstance(options, InflationOptions)
-        else parse_options(InflationOptions, options, "methods.inflation")
-    )
+    opts = as_options(InflationOptions, options, "methods.inflation")
     robot = problem.robot
     margin = robot.link_radius if opts.margin is None else float(opts.margin)
     t0 = time.perf_counter()
@@ -88,3 +86,13 @@ def solve_inflation(problem, options=None, seed: int = 0) -> PathPlan:
         stats=ref.stats,
         metrics=metrics,
     )
+
+
+register_method(
+    "inflation",
+    "traverse",
+    InflationOptions,
+    solve_inflation,
+    color="#d62728",
+    summary="the paper's baseline: obstacles inflated by the link radius, tip path by OMPL",
+)

@@ -19,8 +19,11 @@ import casadi as ca
 import numpy as np
 
 from hrm_opt.geometry.tracking import NodePath
-from hrm_opt.methods.base import PathPlan, parse_options
-from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem
+from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.options import as_options
+from hrm_opt.methods.registry import register_method
+from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem, plan_from_solution
+from hrm_opt.methods.warm_start import initial_path
 from hrm_opt.result import Status
 
 __all__ = ["NlpOptions", "solve_nlp", "NlpSolver"]
@@ -176,104 +179,9 @@ def get_solver(problem, initial: NodePath, options: NlpOptions) -> tuple[NlpSolv
     return solver, True
 
 
-def initial_path(problem, warm_start: str, seed: int):
-    """Warm start: the geometric method's nodes or the discretised reference."""
-    from hrm_opt.geometry.tracking import discretize
-    from hrm_opt.methods.reference import reference_curve
-
-    t0 = time.perf_counter()
-    if warm_start == "geometric":
-        from hrm_opt.methods.traverse.geometric import solve_geometric
-
-        plan = solve_geometric(problem, None, seed)
-        if plan.path is not None:
-            return plan.path, plan.reference, {"warm_start": "geometric", **plan.timings}, None
-    ref = reference_curve(problem)
-    if not ref.ok:
-        return None, None, {"reference_s": time.perf_counter() - t0}, ref.message
-    path = discretize(ref.curve, problem.robot.link_length, end=problem.task.goal)
-    # the reference grazes the obstacles (it is planned without inflation); clearing the
-    # 3DSE needs a slightly longer path, so give the optimiser one link of slack
-    path = extend_path(path, problem.heading, 1)
-    return path, ref.curve, {"warm_start": "reference", "reference_s": ref.planning_time_s}, None
-
-
-def extend_path(path: NodePath, heading, extra: int) -> NodePath:
-    """An initial guess with ``extra`` more links: a longer straight entry, the rest blended.
-
-    The first ``extra`` new links run along the heading from ``T_0``; the old nodes are
-    shifted forward by ``extra L h`` at the start, fading to no shift at the end, so the
-    tip still stops at the goal. Link lengths are only approximately ``L`` - it is a
-    starting point for the optimiser, which restores them.
-    """
-    if extra <= 0:
-        return path
-    L = path.link_length
-    h = np.asarray(heading, dtype=float)
-    old = path.nodes
-    k = len(old) - 1
-    w = 1.0 - np.arange(k + 1) / max(k, 1)
-    shifted = old + extra * L * w[:, None] * h
-    entry = old[0] + L * np.arange(extra + 1)[:, None] * h
-    return NodePath(np.vstack([entry, shifted[1:]]), L, path.goal_fraction)
-
-
-def finish_optimised(problem, po, out, initial, reference_curve_, timings, stats, name, t_solve):
-    """Turn a solver outcome into a :class:`PathPlan` with an honest status."""
-    x, p, active = out["x"], out["p"], out["active"]
-    if not out.get("nan"):
-        viol = po.violations(x, p)  # every row, far pairs included
-        max_viol = float(viol.max()) if len(viol) else 0.0
-        stats = {
-            **stats,
-            "constraint_violation": max_viol,
-            "rows": po.n_g,
-            "active_rows": int(active.sum()),
-            "variables": int(len(x)),
-        }
-    if out.get("nan"):
-        last_ok = out["statuses"][-2] if len(out["statuses"]) > 1 else "n/a"
-        return PathPlan(
-            None,
-            Status.FAILED,
-            f"{name}: NaN in the iterate (last status {last_ok})",
-            solve_time_s=t_solve,
-            reference=reference_curve_,
-            timings=timings,
-            stats=stats,
-        )
-    path = po.path_from_x(x)
-    last = str(stats.get("solver_status", ""))
-    if max_viol > 1e-4:  # rows in their own units: 1e-4 ~ 6 um of link length
-        binding = po.binding(x, p)
-        status = Status.INFEASIBLE if "nfeasible" in last else Status.FAILED
-        return PathPlan(
-            None,
-            status,
-            f"{name}: {last}; binding constraint: {binding}",
-            solve_time_s=t_solve,
-            reference=reference_curve_,
-            timings=timings,
-            stats=stats,
-        )
-    return PathPlan(
-        path,
-        Status.SUCCESS,
-        f"{name}: {last}; tightest: {po.binding(x, p, active)}",
-        solve_time_s=t_solve,
-        reference=reference_curve_,
-        timings=timings,
-        stats=stats,
-    )
-
-
 def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:
     """Solve the path optimisation with IPOPT; see the module docstring."""
-    opts = (
-        options
-        if isinstance(options, NlpOptions)
-        else parse_options(NlpOptions, options, "methods.nlp")
-    )
+    opts = as_options(NlpOptions, options, "methods.nlp")
     initial, ref_curve, timings, error = initial_path(problem, opts.warm_start, seed)
     if initial is None:
         return PathPlan(None, Status.INFEASIBLE, f"no reference: {error}", timings=timings)
@@ -296,6 +204,16 @@ def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:
         "k": initial.k,
         "warm_start": warm,
     }
-    return finish_optimised(
+    return plan_from_solution(
         problem, solver.po, out, initial, ref_curve, timings, stats, "IPOPT", t_solve
     )
+
+
+register_method(
+    "nlp",
+    "traverse",
+    NlpOptions,
+    solve_nlp,
+    color="#2ca02c",
+    summary="the path problem with 3DSE clearance rows, IPOPT through CasADi",
+)

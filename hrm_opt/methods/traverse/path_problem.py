@@ -41,8 +41,10 @@ import numpy as np
 
 from hrm_opt.geometry.envelope import corner_rear_range, envelope_points, segment_points
 from hrm_opt.geometry.tracking import NodePath
+from hrm_opt.methods.base import PathPlan
+from hrm_opt.result import Status
 
-__all__ = ["PathOptOptions", "PathOptProblem", "RowGroup"]
+__all__ = ["PathOptOptions", "PathOptProblem", "RowGroup", "plan_from_solution"]
 
 
 def _softmin(v, sharpness: float):
@@ -604,3 +606,52 @@ class PathOptProblem:
                 unit = " m" if grp.name == "clearance" else ""
                 return f"{grp.labels[row - grp.start]} (value {g[row]:.4g}{unit})"
         return f"row {row}"
+
+
+def plan_from_solution(problem, po, out, initial, reference_curve_, timings, stats, name, t_solve):
+    """Turn a solver outcome into a :class:`PathPlan` with an honest status."""
+    x, p, active = out["x"], out["p"], out["active"]
+    if not out.get("nan"):
+        viol = po.violations(x, p)  # every row, far pairs included
+        max_viol = float(viol.max()) if len(viol) else 0.0
+        stats = {
+            **stats,
+            "constraint_violation": max_viol,
+            "rows": po.n_g,
+            "active_rows": int(active.sum()),
+            "variables": int(len(x)),
+        }
+    if out.get("nan"):
+        last_ok = out["statuses"][-2] if len(out["statuses"]) > 1 else "n/a"
+        return PathPlan(
+            None,
+            Status.FAILED,
+            f"{name}: NaN in the iterate (last status {last_ok})",
+            solve_time_s=t_solve,
+            reference=reference_curve_,
+            timings=timings,
+            stats=stats,
+        )
+    path = po.path_from_x(x)
+    last = str(stats.get("solver_status", ""))
+    if max_viol > 1e-4:  # rows in their own units: 1e-4 ~ 6 um of link length
+        binding = po.binding(x, p)
+        status = Status.INFEASIBLE if "nfeasible" in last else Status.FAILED
+        return PathPlan(
+            None,
+            status,
+            f"{name}: {last}; binding constraint: {binding}",
+            solve_time_s=t_solve,
+            reference=reference_curve_,
+            timings=timings,
+            stats=stats,
+        )
+    return PathPlan(
+        path,
+        Status.SUCCESS,
+        f"{name}: {last}; tightest: {po.binding(x, p, active)}",
+        solve_time_s=t_solve,
+        reference=reference_curve_,
+        timings=timings,
+        stats=stats,
+    )

@@ -21,8 +21,10 @@ import numpy as np
 
 from hrm_opt.geometry.envelope import SafetyEnvelope, pipeline_radius
 from hrm_opt.geometry.tracking import NodePath, discretize
-from hrm_opt.methods.base import PathPlan, parse_options
+from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
+from hrm_opt.methods.registry import register_method
 from hrm_opt.result import Status
 
 __all__ = ["PipelineOptions", "solve_pipeline", "free_volume_report", "tube_clearance"]
@@ -142,11 +144,7 @@ def free_volume_report(problem, path: NodePath, inflation: float, spacing: float
 
 def solve_pipeline(problem, options=None, seed: int = 0) -> PathPlan:
     """The virtual guiding pipeline baseline; see the module docstring."""
-    opts = (
-        options
-        if isinstance(options, PipelineOptions)
-        else parse_options(PipelineOptions, options, "methods.pipeline")
-    )
+    opts = as_options(PipelineOptions, options, "methods.pipeline")
     robot = problem.robot
     L = robot.link_length
     t0 = time.perf_counter()
@@ -217,3 +215,13 @@ def solve_pipeline(problem, options=None, seed: int = 0) -> PathPlan:
         stats={"pipeline": history},
         metrics=metrics,
     )
+
+
+register_method(
+    "pipeline",
+    "traverse",
+    PipelineOptions,
+    solve_pipeline,
+    color="#9467bd",
+    summary="the virtual guiding pipeline baseline (tube of radius max L_H + d_w)",
+)

@@ -31,9 +31,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.methods.base import PathPlan, parse_options
+from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.options import as_options
 from hrm_opt.methods.qp_settings import solver_settings
-from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem
+from hrm_opt.methods.registry import register_method
+from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem, plan_from_solution
+from hrm_opt.methods.warm_start import initial_path
 from hrm_opt.result import Status
 
 __all__ = ["SqpOptions", "solve_sqp", "SqpSolver", "available_qp_solvers"]
@@ -386,13 +389,7 @@ def get_solver(problem, initial, options: SqpOptions) -> tuple[SqpSolver, bool]:
 
 def solve_sqp(problem, options=None, seed: int = 0) -> PathPlan:
     """Solve the path optimisation by trust-region SQP; see the module docstring."""
-    from hrm_opt.methods.traverse.nlp import finish_optimised, initial_path
-
-    opts = (
-        options
-        if isinstance(options, SqpOptions)
-        else parse_options(SqpOptions, options, "methods.sqp")
-    )
+    opts = as_options(SqpOptions, options, "methods.sqp")
     if opts.qp_solver not in available_qp_solvers():
         raise BadInputError(
             f"unknown or not installed QP solver {opts.qp_solver!r}; available: "
@@ -422,6 +419,16 @@ def solve_sqp(problem, options=None, seed: int = 0) -> PathPlan:
         "k": initial.k,
         "warm_start": warm,
     }
-    return finish_optimised(
+    return plan_from_solution(
         problem, solver.po, out, initial, ref_curve, timings, stats, "SQP", t_solve
     )
+
+
+register_method(
+    "sqp",
+    "traverse",
+    SqpOptions,
+    solve_sqp,
+    color="#ff7f0e",
+    summary="the same path problem by trust-region SQP, QPs through qpsolvers",
+)

@@ -1,0 +1,90 @@
+"""``heuristic`` scan method: the paper's serpentine IK with regional limits, per scan point.
+
+Each scan point is solved by :func:`~hrm_opt.methods.scan.serpentine.serpentine_ik`
+(eq. (15)) from the previous configuration, with the regional bend limits of eq. (16);
+with ``collision_check`` each update's collision risk is assessed with the 3DSE of every
+corner against the obstacles and a colliding update is damped.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from hrm_opt.methods.registry import register_method
+from hrm_opt.methods.scan.runner import ScanOptions, run_scan
+
+__all__ = ["HeuristicScan", "solve_heuristic"]
+
+
+class HeuristicScan:
+    """Per-point solver of the ``heuristic`` scan method (see the module docstring)."""
+
+    def __init__(self, problem, options: ScanOptions):
+        from hrm_opt.methods.scan.serpentine import SerpentineOptions
+
+        self.problem = problem
+        robot = problem.robot
+        self.robot = robot
+        self.limits = problem.task.bend_limits(robot)
+        self.opts = SerpentineOptions(
+            tolerance=options.tolerance, max_iterations=options.heuristic_iterations
+        )
+        self.margin = options.margin
+        self.check = options.collision_check and len(problem.scene) > 0
+        self.build_time_s = 0.0
+        base = robot.base_placement()
+        self.heading = np.asarray(base.rotation)[:, 0]
+
+    def collides(self, nodes) -> bool:
+        from hrm_opt.geometry.envelope_prisms import path_clearance
+
+        c = path_clearance(
+            nodes, self.robot.link_length, self.robot.link_radius, self.problem.scene,
+            heading=self.heading,
+        )  # fmt: skip
+        return c.distance < self.margin
+
+    def solve(self, target, axis, q_prev):
+        from hrm_opt.methods.scan.ik import IkResult
+        from hrm_opt.methods.scan.serpentine import serpentine_ik
+
+        t0 = time.perf_counter()
+        robot = self.robot
+        nodes0 = robot.nodes(q_prev)
+        res = serpentine_ik(
+            nodes0,
+            target,
+            robot.link_length,
+            self.limits,
+            heading=self.heading,
+            tip_direction=axis if self.problem.task.orientation else None,
+            options=self.opts,
+            collides=self.collides if self.check else None,
+        )
+        q = robot.q_from_nodes(res.nodes, strict=False)
+        d = res.nodes[-1] - res.nodes[-2]
+        e_a = math.acos(max(-1.0, min(1.0, float(d @ axis) / np.linalg.norm(d))))
+        if not self.problem.task.orientation:
+            e_a = 0.0
+        return IkResult(
+            q, bool(res.converged), float(res.error), e_a, int(res.iterations),
+            time.perf_counter() - t0, f"heuristic: {res.message}",
+        )  # fmt: skip
+
+
+def solve_heuristic(problem, options: ScanOptions, seed: int = 0):
+    """The whole scan with :class:`HeuristicScan`, certified (see :func:`run_scan`)."""
+    return run_scan(problem, "heuristic", HeuristicScan, options, seed)
+
+
+register_method(
+    "heuristic",
+    "scan",
+    ScanOptions,
+    solve_heuristic,
+    color="#1f77b4",
+    summary="the paper's serpentine IK (eq. 15) with regional limits (eq. 16)",
+)

@@ -1,0 +1,129 @@
+"""``nlp`` scan method: IPOPT over the joint angles, one scan point at a time.
+
+The IK problem of :mod:`hrm_opt.methods.scan.ik` stated as a CasADi NLP, built once per
+problem and solved for every scan point warm-started from the previous configuration.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from hrm_opt.methods.registry import register_method
+from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
+from hrm_opt.methods.scan.runner import ScanOptions, run_scan
+
+__all__ = ["NlpIk", "solve_nlp_scan"]
+
+
+class NlpIk(IkBase):
+    """IPOPT on the IK problem of the module docstring (built once, solved per point)."""
+
+    def __init__(self, problem, options: IkOptions | None = None, **task):
+        options = options or IkOptions()
+        super().__init__(problem, options, **task)
+        t0 = time.perf_counter()
+        q, nodes, pts = self._q, self._nodes, self._pts
+        nq = self.robot.nq
+        target = ca.SX.sym("p", 3)
+        axis = ca.SX.sym("a", 3)
+        q_prev = ca.SX.sym("q_prev", nq)
+        m = len(self.meshes)
+        C = ca.SX.sym("c", 3 * m * self.n_pts)
+        N = ca.SX.sym("n", 3 * m * self.n_pts)
+        A = ca.SX.sym("act", m * self.n_pts)
+        dq = q - q_prev
+        f = ca.sum1(ca.DM(self.weights) * dq**2)
+        g, lbg, ubg = [], [], []
+        tip = nodes[-1, :].T
+        g.append(tip - target)
+        lbg += [0.0] * 3
+        ubg += [0.0] * 3
+        if self.orientation:
+            d = (nodes[-1, :] - nodes[-2, :]).T / self.L
+            g.append(ca.dot(d, axis))
+            lbg.append(math.cos(0.5 * options.axis_tolerance))
+            ubg.append(1.5)
+        for j, (ia, ib) in enumerate(self.pairs):
+            g.append(ca.cos(q[ia]) * ca.cos(q[ib]))
+            lbg.append(math.cos(self.limits[j]))
+            ubg.append(1.5)
+        clear = self.r + options.margin
+        for j in self.analytic:
+            o = self.problem.scene.obstacles[j]
+            for i in range(self.n_pts):
+                g.append(o.signed_distance_casadi(pts[i, :].T))
+                lbg.append(clear)
+                ubg.append(ca.inf)
+        for k in range(m):
+            for i in range(self.n_pts):
+                b = 3 * (k * self.n_pts + i)
+                row = ca.dot(N[b : b + 3], pts[i, :].T - C[b : b + 3]) - clear
+                a = A[k * self.n_pts + i]
+                g.append(a * row + (1 - a))
+                lbg.append(0.0)
+                ubg.append(ca.inf)
+        self.lbg, self.ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
+        P = ca.vertcat(target, axis, q_prev, C, N, A)
+        self.solver = ca.nlpsol(
+            "ik_nlp",
+            "ipopt",
+            {"x": q, "p": P, "f": f, "g": ca.vertcat(*g)},
+            {
+                "print_time": False,
+                "error_on_fail": False,
+                "ipopt": {
+                    "print_level": 0,
+                    "sb": "yes",
+                    "max_iter": int(options.max_iterations),
+                    "tol": 1e-8,
+                    "constr_viol_tol": 1e-7,
+                },
+            },
+        )
+        self.build_time_s = time.perf_counter() - t0
+
+    def solve(self, target, axis, q_prev) -> IkResult:
+        t0 = time.perf_counter()
+        target = np.asarray(target, dtype=float)
+        axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        q = np.asarray(q_prev, dtype=float).copy()
+        iterations, status = 0, "not run"
+        for _ in range(max(1, self.options.outer_iterations)):
+            c, n, act = self.mesh_planes(q)
+            p = np.concatenate([target, axis, q_prev, c.ravel(), n.ravel(), act.ravel()])
+            sol = self.solver(x0=q, p=p, lbx=self.lb, ubx=self.ub, lbg=self.lbg, ubg=self.ubg)
+            st = self.solver.stats()
+            iterations += int(st.get("iter_count", 0))
+            status = st.get("return_status", "unknown")
+            q_new = np.asarray(sol["x"]).ravel()
+            if not np.all(np.isfinite(q_new)):
+                status = "NaN in the iterate"
+                break
+            moved = float(np.abs(q_new - q).max())
+            q = q_new
+            if st.get("success", False) and moved < 1e-6:
+                break
+        e_p, e_a = self.errors(q, target, axis)
+        ok = e_p <= self.options.position_tolerance and (
+            not self.orientation or e_a <= self.options.axis_tolerance
+        )
+        return IkResult(q, ok, e_p, e_a, iterations, time.perf_counter() - t0, f"IPOPT: {status}")
+
+
+def solve_nlp_scan(problem, options: ScanOptions, seed: int = 0):
+    """The whole scan with :class:`NlpIk`, certified (see :func:`run_scan`)."""
+    return run_scan(problem, "nlp", lambda p, o: NlpIk(p, o.ik_options()), options, seed)
+
+
+register_method(
+    "nlp",
+    "scan",
+    ScanOptions,
+    solve_nlp_scan,
+    color="#2ca02c",
+    summary="optimisation IK: least weighted joint change, IPOPT through CasADi",
+)

@@ -1,0 +1,162 @@
+"""The paper's Table III: iterations and time per IK solve against the tolerance ``D``.
+
+For each bend limit, reachable tip targets come from random configurations with every
+bend uniform in its cone (:func:`~hrm_opt.methods.scan.serpentine.sample_configurations`,
+seeded); each is solved from the straight arm without obstacles, position only, by the
+heuristic (:func:`heuristic_table_iii`) or an optimisation IK (:func:`table_iii`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.methods.scan.ik import IkOptions
+from hrm_opt.methods.scan.nlp_ik import NlpIk
+from hrm_opt.methods.scan.qp_ik import QpIk
+from hrm_opt.methods.scan.serpentine import SerpentineOptions, sample_configurations, serpentine_ik
+
+__all__ = ["table_iii", "heuristic_table_iii", "table_row"]
+
+
+def table_iii(
+    method: str,
+    n_targets: int = 200,
+    tolerances=(1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+    limits_deg=(60, 40, 20),
+    seed: int = 0,
+    urdf=None,
+) -> list[dict]:
+    """The paper's Table III grid for ``method`` in ``{"heuristic", "nlp", "qp"}``.
+
+    The targets are those of :func:`hrm_opt.methods.scan.serpentine.table_iii` (reachable tips of
+    random configurations whose every bend is within the limit, seeded), solved from the
+    straight arm without obstacles, position only; the tolerance ``D`` [m] is the tip
+    tolerance of the solve. Rows as :func:`hrm_opt.methods.scan.table_row`.
+
+    Parameters
+    ----------
+    method : str
+    n_targets : int
+        Targets per limit.
+    tolerances : sequence of float
+        ``D`` [m].
+    limits_deg : sequence of float
+        Bend limit of every joint [deg].
+    seed : int
+    urdf : path, optional
+        Fixed-base model (default ``models/urdf/hrm16.urdf``).
+    """
+
+    from hrm_opt.geometry.scene import Scene
+    from hrm_opt.problem.problem import Problem
+    from hrm_opt.robot.model import HRM
+
+    if method == "heuristic":
+        return heuristic_table_iii(n_targets, tolerances, limits_deg, seed)
+    if method not in ("nlp", "qp"):
+        raise BadInputError(f"must be heuristic, nlp or qp, got {method!r}", field="method")
+    if urdf is None:
+        from hrm_opt.problem.shipped import shipped_urdf_path
+
+        urdf = shipped_urdf_path("hrm16")
+    robot = HRM.from_urdf(urdf)
+    problem = Problem(name="table_iii", robot=robot, scene=Scene([]), task=None)
+    rows = []
+    q0 = np.zeros(robot.nq)
+    for k, lim_deg in enumerate(limits_deg):
+        lim = np.full(robot.n_joints, math.radians(lim_deg))
+        cfg = sample_configurations(n_targets, lim, robot.link_length, rng=seed + 1000 * k)
+        targets = cfg[:, -1]
+        for tol in tolerances:
+            opts = IkOptions(position_tolerance=float(tol), max_iterations=300)
+            cls = NlpIk if method == "nlp" else QpIk
+            ik = cls(problem, opts, limits=lim, orientation=False, confined_joints=0)
+            its, ts, ok = np.empty(n_targets), np.empty(n_targets), np.empty(n_targets, bool)
+            for j, t in enumerate(targets):
+                r = ik.solve(t, np.array([1.0, 0.0, 0.0]), q0)
+                its[j], ts[j] = r.iterations, r.time_s
+                ok[j] = r.converged and float(np.max(robot.bend_angles(r.q) - lim)) <= 1e-6
+            rows.append(table_row(tol, lim_deg, ok, its, ts))
+    return rows
+
+
+def heuristic_table_iii(
+    n_targets: int = 200,
+    tolerances: Sequence[float] = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6),
+    limits_deg: Sequence[float] = (60, 40, 20),
+    seed: int = 0,
+    link_length: float = 0.1285,
+    n_links: int = 8,
+    *,
+    forward_cones: bool = True,
+) -> list[dict[str, float]]:
+    """Reproduce the paper's Table III: iterations and time per solve vs ``D`` and limit.
+
+    For each limit, ``n_targets`` random configurations with every bend uniform in its
+    cone (:func:`sample_configurations`, seeded) give reachable tip targets; each is
+    solved from the straight arm along the heading ``+x`` with single
+    :func:`serpentine_ik` calls, timed with ``time.perf_counter``.
+
+    Parameters
+    ----------
+    n_targets : int
+        Targets per limit (the same targets for every tolerance).
+    tolerances : sequence of float
+        Tip tolerances ``D`` [m].
+    limits_deg : sequence of float
+        Bend limit of every joint [deg].
+    seed : int
+        Seed of the target generator.
+    link_length : float
+        ``L`` [m].
+    n_links : int
+        ``N``.
+    forward_cones : bool
+        Cone convention (see :class:`SerpentineOptions`).
+
+    Returns
+    -------
+    list of dict
+        One row per (limit, tolerance), limits outer: ``tolerance_m``, ``limit_deg``,
+        ``success_rate`` (fraction converged), ``iterations_median``,
+        ``iterations_p95``, ``time_median_ms``, ``time_p95_ms``.
+    """
+    straight = np.zeros((n_links + 1, 3))
+    straight[:, 0] = link_length * np.arange(n_links + 1)
+    rows = []
+    for k, lim_deg in enumerate(limits_deg):
+        lim = np.full(n_links, math.radians(lim_deg))
+        cfg = sample_configurations(n_targets, lim, link_length, rng=seed + 1000 * k)
+        targets = cfg[:, -1]
+        for tol in tolerances:
+            opts = SerpentineOptions(tolerance=tol, forward_cones=forward_cones)
+            its = np.empty(n_targets)
+            ts = np.empty(n_targets)
+            ok = np.empty(n_targets, dtype=bool)
+            for j in range(n_targets):
+                t0 = time.perf_counter()
+                r = serpentine_ik(straight, targets[j], link_length, lim, options=opts)
+                ts[j] = time.perf_counter() - t0
+                its[j] = r.iterations
+                ok[j] = r.converged
+            rows.append(table_row(tol, lim_deg, ok, its, ts))
+    return rows
+
+
+def table_row(tolerance: float, limit_deg: float, ok, iterations, times_s) -> dict[str, float]:
+    """One Table III row from per-target outcomes (converged flags, iterations, times [s])."""
+    ok, its, ts = np.asarray(ok, bool), np.asarray(iterations, float), np.asarray(times_s, float)
+    return {
+        "tolerance_m": float(tolerance),
+        "limit_deg": float(limit_deg),
+        "success_rate": float(ok.mean()),
+        "iterations_median": float(np.median(its)),
+        "iterations_p95": float(np.percentile(its, 95)),
+        "time_median_ms": float(np.median(ts) * 1e3),
+        "time_p95_ms": float(np.percentile(ts, 95) * 1e3),
+    }

@@ -1,0 +1,70 @@
+""":func:`solve`: one problem, one method, a certified :class:`~hrm_opt.result.Result`."""
+
+from __future__ import annotations
+
+import logging
+import time
+import traceback
+
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.methods.base import finish_traverse
+from hrm_opt.methods.options import parse_options
+from hrm_opt.methods.registry import get_method
+from hrm_opt.result import Result, Status
+
+__all__ = ["solve"]
+
+log = logging.getLogger(__name__)
+
+
+def solve(problem, method: str, *, seed: int | None = None, options: dict | None = None) -> Result:
+    """Solve a problem with a registered method and certify the result.
+
+    Parameters
+    ----------
+    problem : Problem
+    method : str
+        A name of :func:`hrm_opt.methods.registry.available_methods` for the problem's
+        task kind.
+    seed : int, optional
+        Random seed (default: the problem's reference seed, else 0).
+    options : dict, optional
+        Method options; default the problem's ``[methods.<method>]`` table.
+
+    Returns
+    -------
+    Result
+        ``status == SUCCESS`` only when the independent certifier passed the motion.
+        Never raises for solver trouble: failures are statuses with a message.
+
+    Raises
+    ------
+    BadInputError
+        Unknown method name or invalid options (user mistakes), before any work.
+    """
+    kind = problem.task.kind
+    entry = get_method(method, kind)
+    if seed is None:
+        ref = getattr(problem.task, "reference", None)
+        seed = int(getattr(ref, "seed", 0) or 0)
+    mapping = problem.method_options(method) if options is None else options
+    opts = parse_options(entry.options, mapping, f"methods.{method}")
+    t0 = time.perf_counter()
+    try:
+        out = entry.solve(problem, opts, seed)
+        if kind == "scan":
+            return out
+        return finish_traverse(problem, method, out, seed)
+    except BadInputError:
+        raise
+    except Exception as exc:  # a bug or a native failure: a result, not a crash
+        log.exception("method %s failed on %s", method, problem.name)
+        tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
+        return Result(
+            problem=problem.name,
+            method=method,
+            status=Status.ERROR,
+            message=f"internal error: {tb}",
+            solve_time_s=time.perf_counter() - t0,
+            seed=seed,
+        )
