@@ -59,7 +59,7 @@ _API = {
     "Result": "hrm_opt.result",
     "Status": "hrm_opt.result",
     "Certificate": "hrm_opt.certify.certifier",
-    "certify_path": "hrm_opt.certify.certifier",
+    "certify_path": "hrm_opt.methods.base",
     "available_methods": "hrm_opt.methods",
     "solve": "hrm_opt.methods",
     "compare": "hrm_opt.apps.compare",

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Status", "Result"]
+__all__ = ["Status", "Result", "PointOutcome"]
 
 
 class Status(str, Enum):
@@ -47,6 +47,48 @@ def _clean(x):
     if isinstance(x, Enum):
         return x.value
     return x
+
+
+@dataclass
+class PointOutcome:
+    """The outcome at one point of a multi-point task (a scan point, a reach target).
+
+    Attributes
+    ----------
+    index : int
+    status : Status
+        ``SUCCESS`` when solved within tolerance, else ``FAILED`` (or ``ERROR``).
+    message : str
+    position_error_m : float
+        Tip position error [m] (NaN when not solved).
+    axis_error_deg : float
+        Camera-axis error [deg] (NaN when not solved or without orientation).
+    iterations : int
+    time_s : float
+        Solve time of the point [s].
+    """
+
+    index: int
+    status: Status
+    message: str = ""
+    position_error_m: float = float("nan")
+    axis_error_deg: float = float("nan")
+    iterations: int = 0
+    time_s: float = 0.0
+
+    @property
+    def success(self) -> bool:
+        return self.status == Status.SUCCESS
+
+    def to_dict(self) -> dict:
+        return _clean({**self.__dict__, "status": self.status.value})
+
+    @classmethod
+    def from_dict(cls, d: dict) -> PointOutcome:
+        num = {k: float("nan") if d.get(k) is None else float(d[k])
+               for k in ("position_error_m", "axis_error_deg")}  # fmt: skip
+        return cls(int(d["index"]), Status(d["status"]), d.get("message", ""), **num,
+                   iterations=int(d.get("iterations", 0)), time_s=float(d.get("time_s", 0.0)))  # fmt: skip
 
 
 @dataclass
@@ -87,6 +129,8 @@ class Result:
     certificate : dict or None
         The certifier's verdict (:meth:`Certificate.to_dict`).
     seed : int
+    points : list of PointOutcome
+        Per-point outcomes of a scan (empty for a traverse).
     """
 
     problem: str
@@ -108,6 +152,7 @@ class Result:
     seed: int = 0
     reference: np.ndarray | None = None
     timing: dict | None = None
+    points: list = field(default_factory=list)
 
     @property
     def success(self) -> bool:
@@ -135,6 +180,8 @@ class Result:
         }
         if self.timing is not None:
             out["timing"] = self.timing
+        if self.points:
+            out["points"] = [p.to_dict() for p in self.points]
         if include_samples:
             out["d"] = self.d
             out["q"] = self.q
@@ -181,6 +228,7 @@ class Result:
             certificate=d.get("certificate"),
             seed=int(d.get("seed", 0)),
             reference=arr(d.get("reference")),
+            points=[PointOutcome.from_dict(p) for p in d.get("points") or []],
         )
 
     def summary_line(self) -> str:

@@ -119,7 +119,7 @@ def test_solve_with_timing(tmp_path):
                "--timing", "--rate", "50", "--csv", str(csv), "--json", str(out))  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     timing = json.loads(out.read_text())["timing"]
-    assert timing["ok"] and timing["duration_s"] > 0 and timing["rate_hz"] == 50
+    assert timing["status"] == "success" and timing["duration_s"] > 0 and timing["rate_hz"] == 50
     assert set(timing["peak_utilisation"]) >= {"joint_velocity", "cable_speed"}
     assert max(timing["peak_utilisation"].values()) <= 1.01
     assert csv.read_text().startswith("t[s],")

@@ -36,7 +36,7 @@ def test_reachable_targets_are_reached_within_regional_limits(robot, cls):
     ok = 0
     for t in targets:
         r = ik.solve(t, np.array([1.0, 0.0, 0.0]), np.zeros(robot.nq))
-        if r.converged:
+        if r.success:
             ok += 1
             assert np.linalg.norm(robot.nodes(r.q)[-1] - t) <= 1e-4 + 1e-9
             assert np.all(robot.bend_angles(r.q) <= lim + 1e-6)
@@ -52,7 +52,7 @@ def test_camera_axis_and_obstacle_clearance(robot, cls):
     lim = np.full(8, math.radians(60))
     free = cls(_free(robot), IkOptions(), limits=lim, orientation=True, confined_joints=0)
     r0 = free.solve(target, axis, np.zeros(robot.nq))
-    assert r0.converged, r0.message
+    assert r0.success, r0.message
     nodes = robot.nodes(r0.q)
     d = nodes[4] - nodes[3]
     side = np.cross(d, [0.0, 0.0, 1.0])
@@ -64,7 +64,7 @@ def test_camera_axis_and_obstacle_clearance(robot, cls):
     ik = cls(_free(robot, [sphere]), IkOptions(), limits=lim, orientation=True,
              confined_joints=0)  # fmt: skip
     r = ik.solve(target, axis, np.zeros(robot.nq))
-    assert r.converged, r.message
+    assert r.success, r.message
     assert r.axis_error <= 0.01 + 1e-9
     pts = link_points(robot.nodes(r.q), 17)
     gap = np.linalg.norm(pts - centre, axis=1).min() - 0.04 - robot.link_radius

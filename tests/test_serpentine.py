@@ -96,7 +96,7 @@ def test_solution_is_always_a_valid_configuration(seed, regional, forward_cones,
     r = serpentine_ik(nodes0, target, L, limits, heading=heading, options=opts)
     assert_valid(r.nodes, nodes0, limits, heading)
     assert r.error == pytest.approx(np.linalg.norm(r.nodes[-1] - target), abs=1e-12)
-    assert r.converged == (r.error <= opts.tolerance)
+    assert r.success == (r.error <= opts.tolerance)
     assert r.message
 
 
@@ -110,7 +110,7 @@ def test_reachable_targets_converge_with_regional_limits(seed, regional):
     assert_valid(r.nodes, nodes0, limits)
     # FABRIK is a heuristic: a small fraction of reachable targets jam (measured
     # below); those must still come back valid and flagged
-    if r.converged:
+    if r.success:
         assert np.linalg.norm(r.nodes[-1] - target) <= 1e-6
     else:
         assert "stalled" in r.message or "cap" in r.message
@@ -125,7 +125,7 @@ def test_tip_direction_variant(seed, regional):
     nodes0 = straight()
     r = serpentine_ik(nodes0, target, L, limits, tip_direction=d)
     assert_valid(r.nodes, nodes0, limits)
-    if r.converged:
+    if r.success:
         np.testing.assert_allclose(last_dir(r.nodes), d, rtol=0, atol=1e-9)
         assert np.linalg.norm(r.nodes[-1] - target) <= 1e-6
 
@@ -155,16 +155,16 @@ def test_tolerance_is_respected_for_loose_d():
     for tol in (1e-2, 1e-4):
         for t in cfg[:, -1]:
             r = serpentine_ik(straight(), t, L, LIM60, options=SerpentineOptions(tolerance=tol))
-            assert r.converged and r.error <= tol
+            assert r.success and r.error <= tol
 
 
 def test_already_at_target_takes_no_iteration():
     cfg = sample_configurations(1, LIM60, L, rng=5)[0]
     r = serpentine_ik(cfg, cfg[-1], L, LIM60)
-    assert r.converged and r.iterations == 0
+    assert r.success and r.iterations == 0
     np.testing.assert_array_equal(r.nodes, cfg)
     r = serpentine_ik(cfg, cfg[-1], L, LIM60, tip_direction=last_dir(cfg))
-    assert r.converged and r.iterations == 0
+    assert r.success and r.iterations == 0
 
 
 def test_short_chains_and_tip_direction_on_two_links():
@@ -176,11 +176,11 @@ def test_short_chains_and_tip_direction_on_two_links():
         if n >= 2:
             rt = serpentine_ik(straight(n), cfg[-1], L, lim, tip_direction=last_dir(cfg))
             assert_valid(rt.nodes, straight(n), lim)
-            if rt.converged:
+            if rt.success:
                 np.testing.assert_allclose(last_dir(rt.nodes), last_dir(cfg), atol=1e-9)
     # one link: the tip is fixed by the direction, exactly
     r = serpentine_ik(straight(1), (L * math.cos(0.3), L * math.sin(0.3), 0.0), L, 0.5)
-    assert r.converged and r.iterations <= 2
+    assert r.success and r.iterations <= 2
 
 
 # ------------------------------------------------------------------- batch
@@ -204,7 +204,7 @@ def test_batch_equals_single(limits, heading, tip):
         r = serpentine_ik(P0, targets[j], L, limits, heading=heading, tip_direction=dj)
         np.testing.assert_allclose(out["nodes"][j], r.nodes, rtol=0, atol=1e-9)
         assert out["iterations"][j] == r.iterations
-        assert out["converged"][j] == r.converged
+        assert out["converged"][j] == r.success
         assert out["error"][j] == pytest.approx(r.error, abs=1e-12)
 
 
@@ -257,7 +257,7 @@ def test_unreachable_target(target, limit_deg):
     lim = np.full(N, limit_deg * DEG)
     for tip in (None, (0.0, 1.0, 0.0)):
         r = serpentine_ik(straight(), target, L, lim, tip_direction=tip)
-        assert not r.converged
+        assert not r.success
         assert np.isfinite(r.nodes).all() and math.isfinite(r.error)
         assert r.message and ("stalled" in r.message or "cap" in r.message)
         assert_valid(r.nodes, straight(), lim)
@@ -271,7 +271,7 @@ def test_iteration_cap_message():
     cfg = sample_configurations(1, np.full(N, 20 * DEG), L, rng=1)[0]
     opts = SerpentineOptions(max_iterations=3, stall_window=0)
     r = serpentine_ik(straight(), cfg[-1], L, np.full(N, 20 * DEG), options=opts)
-    assert not r.converged and r.iterations == 3 and "cap 3" in r.message
+    assert not r.success and r.iterations == 3 and "cap 3" in r.message
 
 
 def test_bad_inputs_raise_value_error():
@@ -357,8 +357,8 @@ def test_collides_result_never_collides():
         assert not collides(r.nodes)
         assert_valid(r.nodes, straight(), LIM60)
         total_hits += calls["hits"]
-        converged += r.converged
-        if not r.converged:
+        converged += r.success
+        if not r.success:
             assert "collide" in r.message or "stalled" in r.message or "cap" in r.message
     assert total_hits > 0  # the damping was exercised
     assert converged > 0
@@ -373,12 +373,12 @@ def test_collides_stops_when_every_damped_step_collides():
         return calls["n"] > 2  # nodes0 and the first update are free, then everything hits
 
     r = serpentine_ik(straight(), cfg[-1], L, LIM60, collides=collides)
-    assert not r.converged and r.iterations == 1
+    assert not r.success and r.iterations == 1
     assert "iteration 2" in r.message
     assert calls["n"] == 2 + 1 + 5  # nodes0, iteration 1, iteration 2 + its 5 halvings
     # the initial configuration itself colliding: nothing is done
     r = serpentine_ik(straight(), cfg[-1], L, LIM60, collides=lambda nodes: True)
-    assert not r.converged and r.iterations == 0 and "nodes0" in r.message
+    assert not r.success and r.iterations == 0 and "nodes0" in r.message
     np.testing.assert_array_equal(r.nodes, straight())
 
 
@@ -393,7 +393,7 @@ def test_collides_damped_step_is_accepted():
 
     r = serpentine_ik(straight(), cfg[-1], L, LIM60, collides=collides)
     free = serpentine_ik(straight(), cfg[-1], L, LIM60)
-    assert r.converged and free.converged
+    assert r.success and free.success
     np.testing.assert_array_equal(seen[1], serpentine_ik(
         straight(), cfg[-1], L, LIM60, options=SerpentineOptions(max_iterations=1)
     ).nodes)  # fmt: skip

@@ -40,7 +40,7 @@ def test_exported_trajectory_respects_every_limit(cylinders, timed, tmp_path):
     differ from the exact rates by O(dt^2 q''') — far below 1 % here.
     """
     p, _ = cylinders
-    assert timed.ok, timed.message
+    assert timed.success, timed.message
     f = tmp_path / "traj.npz"
     timed.save_npz(f)
     z = np.load(f)
@@ -97,7 +97,7 @@ def test_scan_is_time_parametrised():
     r = solve(p, "qp")
     assert r.success
     tr = time_parametrize(p, r)
-    assert tr.ok, tr.message
+    assert tr.success, tr.message
     assert max(tr.utilisation.values()) <= 1.01
     assert np.allclose(tr.q[-1], r.q[-1], atol=1e-6)
 
@@ -126,14 +126,14 @@ def test_infeasible_parametrisation_reports_where(cylinders):
 
     p, r = cylinders
     tr = time_parametrize(p, r, extra_constraints=[MinSpeed()])
-    assert not tr.ok and "fails at s =" in tr.message
+    assert not tr.success and "fails at s =" in tr.message
 
 
 def test_uncertified_results_are_not_timed(cylinders):
     p, _ = cylinders
     bad = solve(p, "inflation")
     tr = time_parametrize(p, bad)
-    assert not tr.ok and "certified" in tr.message
+    assert not tr.success and "certified" in tr.message
 
 
 def test_utilisation_plot(cylinders, timed, tmp_path):

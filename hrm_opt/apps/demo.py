@@ -82,7 +82,7 @@ def main(argv=None) -> int:
     ok = [r for r in results if r.success]
     best = min(ok, key=lambda r: r.path_length_m) if ok else None
     timed = time_parametrize(problem, best) if best is not None else None
-    if timed is not None and timed.ok:
+    if timed is not None and timed.success:
         best.timing = timed.summary()
         timed.save_csv(out / "trajectory.csv", problem.robot)
 
@@ -93,7 +93,7 @@ def main(argv=None) -> int:
     print("-" * len(head))
     for r in results:
         dur = "-"
-        if r is best and timed is not None and timed.ok:
+        if r is best and timed is not None and timed.success:
             dur = f"{timed.duration:.1f} s"
         clear = f"{1e3 * r.min_clearance_m:.1f} mm" if math.isfinite(r.min_clearance_m) else "-"
         length = f"{1e3 * r.path_length_m:.1f} mm" if math.isfinite(r.path_length_m) else "-"
@@ -105,19 +105,19 @@ def main(argv=None) -> int:
             print(f"  {r.method}: {r.message}")
     if best is not None and timed is not None:
         print(f"\ntimed ({best.method}): {timed.message}")
-        if timed.ok:
+        if timed.success:
             print(
                 "peak utilisation: "
                 + ", ".join(f"{k} {v:.2f}" for k, v in timed.utilisation.items())
             )
-    view = view_results(problem, results, timed=timed if timed and timed.ok else None)
+    view = view_results(problem, results, timed=timed if timed and timed.success else None)
     size = view.save_html(out / f"{problem.name}.html")
     overview_plot(problem, results, out / "overview.png")
     print(
         f"\nviewer    {out / (problem.name + '.html')}  ({size / 1024:.0f} KiB, no server needed)"
     )
     print(f"overview  {out / 'overview.png'}")
-    if timed is not None and timed.ok:
+    if timed is not None and timed.success:
         print(f"commands  {out / 'trajectory.csv'}  (100 Hz: base pose, 16 joints, 24 cables)")
     print(f"results   {out}/{problem.name}_<method>.json")
     print(f"total     {time.perf_counter() - t_all:.1f} s")

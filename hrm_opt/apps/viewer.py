@@ -318,6 +318,6 @@ def view_results(problem, results=(), timed=None, corners=None, pipeline_radius=
     if pipeline_radius is not None and first_nodes is not None:
         ref = first_nodes.reference if first_nodes.reference is not None else first_nodes.nodes
         view.add_pipeline(ref, pipeline_radius)
-    if timed is not None and timed.ok:
+    if timed is not None and timed.success:
         view.animate(timed.t, timed.q)
     return view

@@ -10,9 +10,8 @@ so a planner bug cannot hide behind a shared helper.
 from hrm_opt.certify.certifier import (
     Certificate,
     Certifier,
-    certify_path,
     certify_scan,
     certify_trajectory,
 )
 
-__all__ = ["Certificate", "Certifier", "certify_path", "certify_scan", "certify_trajectory"]
+__all__ = ["Certificate", "Certifier", "certify_scan", "certify_trajectory"]

@@ -1,15 +1,18 @@
 """The independent certifier: replay a motion and check it against the real geometry.
 
-The certifier takes any method's output - a node path or a sampled ``q`` trajectory -
-replays the follow-the-leader motion densely (base-travel step at most ``L_D/50``),
-puts the robot at every sample through Pinocchio forward kinematics, and measures the
-distance from every collision geometry of the URDF to every obstacle with coal
-(``pinocchio.computeDistances`` over a geometry model that holds both). It checks bends
-and joint limits from ``q``, the tip error at the goal, and how far the links deviate
-from the node polyline.
+The certifier takes a sampled motion - configurations ``q`` along the base travel
+``d_B`` of a traverse (replayed densely by the method layer, base-travel step at most
+``L_D / 50``), or the configurations of a scan - puts the robot at every sample through
+Pinocchio forward kinematics, and measures the distance from every collision geometry
+of the URDF to every obstacle with coal (``pinocchio.computeDistances`` over a geometry
+model that holds both). It checks bends and joint limits from ``q``, the tip error at
+the goal, and how far the links deviate from the node polyline.
 
-It shares no code path with the planners' collision tests: it never imports the 3DSE
-module or any method, so a planner bug cannot hide behind a shared helper.
+It shares no code with the planners: its obstacles are its own coal objects built from
+the problem's plain fields (:mod:`hrm_opt.certify.scene`), with its own inside/outside
+test of closed meshes, and it imports nothing of :mod:`hrm_opt.geometry`,
+:mod:`hrm_opt.constraints`, :mod:`hrm_opt.methods` or :mod:`hrm_opt.problem` (a test
+checks the whole import closure), so a planner bug cannot hide behind a shared helper.
 """
 
 from __future__ import annotations
@@ -21,9 +24,11 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from hrm_opt.geometry.tracking import NodePath, SlidingWindow
+from hrm_opt.certify.scene import cert_obstacles
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.result import Status
 
-__all__ = ["Certificate", "Certifier", "certify_path", "certify_trajectory"]
+__all__ = ["Certificate", "Certifier", "certify_trajectory", "certify_scan"]
 
 
 @dataclass
@@ -37,8 +42,8 @@ class Certificate:
         joint limits, and reaches the goal within tolerance.
     failures : list of str
         One line per failed check (empty when passed).
-    status : str
-        ``"success"``, ``"collision"`` or ``"infeasible"`` (limits or goal missed).
+    status : Status
+        ``SUCCESS``, ``COLLISION`` or ``INFEASIBLE`` (limits or goal missed).
     min_clearance_m : float
         Smallest signed distance between the robot and any obstacle over all samples [m].
     clearance_link, clearance_obstacle : str
@@ -75,7 +80,7 @@ class Certificate:
 
     passed: bool
     failures: list = field(default_factory=list)
-    status: str = "success"
+    status: Status = Status.SUCCESS
     min_clearance_m: float = math.inf
     clearance_link: str = ""
     clearance_obstacle: str = ""
@@ -93,11 +98,22 @@ class Certificate:
     time_s: float = 0.0
     extra: dict = field(default_factory=dict)
 
+    @property
+    def message(self) -> str:
+        """One line: ``"certified"`` or the failed checks."""
+        return "certified" if self.passed else "; ".join(self.failures)
+
+    @property
+    def success(self) -> bool:
+        return self.status == Status.SUCCESS
+
     def to_dict(self) -> dict:
+        """JSON-ready: the status as its value, non-finite numbers as ``None``."""
         d = asdict(self)
+        d["status"] = self.status.value
         for k, v in d.items():
             if isinstance(v, float) and not math.isfinite(v):
-                d[k] = None if math.isnan(v) else (1e300 if v > 0 else -1e300)
+                d[k] = None
         return d
 
 
@@ -137,12 +153,11 @@ class Certifier:
                 gm.addGeometryObject(pin.GeometryObject(g))
                 n_robot += 1
         self.n_robot = n_robot
+        self.obstacles = cert_obstacles(problem.scene)
         self.obstacle_names = []
-        for o in problem.scene.obstacles:
-            placement = pin.SE3(np.asarray(o.rotation), np.asarray(o.position))
-            gm.addGeometryObject(
-                pin.GeometryObject(f"obstacle:{o.name}", 0, placement, o.coal_geometry)
-            )
+        for o in self.obstacles:
+            placement = pin.SE3(o.rotation, o.position)
+            gm.addGeometryObject(pin.GeometryObject(f"obstacle:{o.name}", 0, placement, o.geometry))
             self.obstacle_names.append(o.name)
         for i in range(n_robot):
             for j in range(n_robot, n_robot + len(self.obstacle_names)):
@@ -190,11 +205,7 @@ class Certifier:
         generalized winding number; a point inside is a penetration at least as deep as
         its distance to the surface.
         """
-        meshes = [
-            (j, o)
-            for j, o in enumerate(self.problem.scene.obstacles)
-            if o.kind == "mesh" and not getattr(o, "convex", True)
-        ]
+        meshes = [(j, o) for j, o in enumerate(self.obstacles) if o.closed_mesh]
         if not meshes:
             return best
         mids = 0.5 * (nodes[:, :-1] + nodes[:, 1:])
@@ -202,13 +213,12 @@ class Certifier:
         flat = pts.reshape(-1, 3)
         sample = np.repeat(np.arange(len(nodes)), pts.shape[1])
         for j, mesh in meshes:
-            lo, hi = self.problem.scene.aabb_lower[j], self.problem.scene.aabb_upper[j]
-            cand = np.flatnonzero(np.all((flat >= lo) & (flat <= hi), axis=1))
+            cand = np.flatnonzero(np.all((flat >= mesh.lower) & (flat <= mesh.upper), axis=1))
             if not len(cand):
                 continue
-            inside = cand[mesh.winding_number(flat[cand]) > 0.5]
+            inside = cand[mesh.inside(flat[cand])]
             if len(inside):
-                depth = mesh.signed_distance(flat[inside])
+                depth = -mesh.surface_distance(flat[inside])
                 k = int(np.argmin(depth))
                 d = float(depth[k]) - self.robot.link_radius
                 if d < best[0]:
@@ -257,7 +267,7 @@ class Certifier:
         failures: list[str] = []
         if not np.all(np.isfinite(qs)):
             cert = Certificate(
-                False, ["trajectory contains NaN or inf"], "infeasible", samples=len(qs)
+                False, ["trajectory contains NaN or inf"], Status.INFEASIBLE, samples=len(qs)
             )
             cert.time_s = time.perf_counter() - t0
             return cert
@@ -323,9 +333,9 @@ class Certifier:
         cert.failures = failures
         cert.passed = not failures
         if any(f.startswith("collision") for f in failures):
-            cert.status = "collision"
+            cert.status = Status.COLLISION
         elif failures:
-            cert.status = "infeasible"
+            cert.status = Status.INFEASIBLE
         cert.time_s = time.perf_counter() - t0
         return cert
 
@@ -336,26 +346,6 @@ def certify_trajectory(problem, d, qs, nodes_poly=None, margin: float = 0.0) -> 
     return Certifier(problem, margin).check(
         qs, at=d, nodes_poly=nodes_poly, goal=task.goal, goal_tolerance=task.goal_tolerance
     )
-
-
-def certify_path(problem, path: NodePath, margin: float = 0.0, step: float | None = None):
-    """Replay a node path with the sliding window and certify it.
-
-    Returns
-    -------
-    certificate : Certificate
-    d : (M,) array
-        Base travels of the samples [m].
-    qs : (M, nq) array
-        The replayed configurations.
-    """
-    window = SlidingWindow(problem.robot, path)
-    window.check_base_line()
-    d = window.samples(step)
-    qs = window.configurations(d)
-    poly = np.vstack([problem.robot.nodes(window.q0)[:-1], path.nodes])
-    cert = certify_trajectory(problem, d, qs, nodes_poly=poly, margin=margin)
-    return cert, d, qs
 
 
 def certify_scan(problem, qs, *, max_step: float = 0.01, margin: float = 0.0) -> Certificate:
@@ -385,7 +375,9 @@ def certify_scan(problem, qs, *, max_step: float = 0.01, margin: float = 0.0) ->
     targets = np.asarray(task.path.positions, dtype=float)
     axes = np.asarray(task.path.axes, dtype=float)
     if len(qs) != len(targets):
-        raise ValueError(f"{len(qs)} configurations for {len(targets)} scan points")
+        raise BadInputError(
+            f"{len(qs)} configurations for {len(targets)} scan points", field="qs"
+        )
     ok = np.all(np.isfinite(qs), axis=1)
     # dense replay: from the initial configuration through every solved point
     chain = [np.asarray(task.initial, dtype=float)]
@@ -425,8 +417,10 @@ def certify_scan(problem, qs, *, max_step: float = 0.01, margin: float = 0.0) ->
             failures.append(
                 f"camera axis off by {e_ax[bad_a[0]]:.2f} deg > {tol_a:.2f} deg at point {bad_a[0]}"
             )
-    # regional limits of eq. (16)
-    limits = task.bend_limits(robot)
+    # regional limits of eq. (16), from the task's plain fields: lambda theta_hat
+    region = np.arange(robot.n_joints) < int(task.confined_joints)
+    lam = np.where(region, float(task.lambda_confined), float(task.lambda_work))
+    limits = lam * np.asarray(robot.max_bend, dtype=float)
     worst = 0.0
     for k in np.flatnonzero(ok):
         over = robot.bend_angles(qs[k]) - limits
@@ -435,8 +429,8 @@ def certify_scan(problem, qs, *, max_step: float = 0.01, margin: float = 0.0) ->
         failures.append(f"regional bend limit exceeded by {math.degrees(worst):.3f} deg")
     cert.failures = failures
     cert.passed = not failures
-    if cert.status == "success" and failures:
-        cert.status = "infeasible"
+    if cert.status == Status.SUCCESS and failures:
+        cert.status = Status.INFEASIBLE
     fin_p, fin_a = e_pos[ok], e_ax[ok]
     cert.extra = {
         "position_error_m": e_pos.tolist(),

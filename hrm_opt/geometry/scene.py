@@ -709,7 +709,10 @@ class Scene:
         for i, o in enumerate(self.obstacles):
             if o.name == name:
                 return i
-        raise KeyError(name)
+        raise BadInputError(
+            f"no obstacle named {name!r}; obstacles: {', '.join(o.name for o in self.obstacles)}",
+            field="name",
+        )
 
     def nearby(self, lower, upper, margin: float = 0.0) -> np.ndarray:
         """Indices of obstacles whose AABB overlaps the box ``[lower, upper]`` grown by ``margin``.

@@ -14,12 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hrm_opt.certify.certifier import certify_path
+from hrm_opt.certify.certifier import Certificate, certify_trajectory
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.geometry.tracking import NodePath
+from hrm_opt.geometry.tracking import NodePath, SlidingWindow
 from hrm_opt.result import Result, Status
 
-__all__ = ["PathPlan", "finish_traverse"]
+__all__ = ["PathPlan", "finish_traverse", "replay_path", "certify_path"]
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +50,55 @@ class PathPlan:
     timings: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
+
+
+def replay_path(problem, path: NodePath, step: float | None = None):
+    """The follow-the-leader motion of a node path, sampled densely.
+
+    Parameters
+    ----------
+    problem : Problem
+    path : NodePath
+    step : float, optional
+        Largest base-travel step between samples [m] (default ``L_D / 50``).
+
+    Returns
+    -------
+    d : (M,) array
+        Base travels of the samples [m].
+    qs : (M, nq) array
+        Configurations [rad, m].
+    polyline : (n, 3) array
+        The polyline the links follow: the straight arm behind ``T_0``, then the nodes.
+
+    Raises
+    ------
+    BadInputError
+        The path cannot be tracked (its start leaves the base's line of travel).
+    """
+    window = SlidingWindow(problem.robot, path)
+    window.check_base_line()
+    d = window.samples(step)
+    qs = window.configurations(d)
+    poly = np.vstack([problem.robot.nodes(window.q0)[:-1], path.nodes])
+    return d, qs, poly
+
+
+def certify_path(
+    problem, path: NodePath, margin: float = 0.0, step: float | None = None
+) -> tuple[Certificate, np.ndarray, np.ndarray]:
+    """Replay a node path (:func:`replay_path`) and certify the motion.
+
+    Returns
+    -------
+    certificate : Certificate
+    d : (M,) array
+        Base travels of the samples [m].
+    qs : (M, nq) array
+        The replayed configurations.
+    """
+    d, qs, poly = replay_path(problem, path, step)
+    return certify_trajectory(problem, d, qs, nodes_poly=poly, margin=margin), d, qs
 
 
 def finish_traverse(problem, method: str, plan: PathPlan, seed: int = 0) -> Result:
@@ -90,7 +139,7 @@ def finish_traverse(problem, method: str, plan: PathPlan, seed: int = 0) -> Resu
         result.status = Status.SUCCESS
         result.message = plan.message or "certified"
     else:
-        result.status = Status(cert.status)
+        result.status = cert.status
         note = "; ".join(cert.failures)
         result.message = f"{plan.message}; certifier: {note}" if plan.message else note
     return result

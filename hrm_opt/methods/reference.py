@@ -243,9 +243,10 @@ def fillet_polyline(points, radius: float, spacing: float, heading=None) -> np.n
         arcs[i] = arc
     for j in range(len(seg)):
         if used_start[j] + used_end[j] > seg_len[j] + 1e-9:
-            raise ValueError(
+            raise BadInputError(
                 f"segment {j} ({seg_len[j]:.3f} m) is too short for fillets of radius "
-                f"{radius:.3f} m"
+                f"{radius:.3f} m",
+                field="points",
             )
     out = [P[:1]]
     for j in range(len(seg)):

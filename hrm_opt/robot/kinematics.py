@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+
+from hrm_opt.exceptions import UnsupportedModelError
 import pinocchio as pin
 
 __all__ = ["POEKinematics", "CasadiKinematics", "skew"]
@@ -40,7 +42,7 @@ def _joint_kind(jmodel) -> tuple[str, np.ndarray]:
         return "revolute", np.asarray(jmodel.axis, dtype=float).reshape(3)
     if name == "JointModelPrismaticUnaligned":
         return "prismatic", np.asarray(jmodel.axis, dtype=float).reshape(3)
-    raise ValueError(f"unsupported joint type {name}")
+    raise UnsupportedModelError(f"unsupported joint type {name}", field="joints")
 
 
 def skew(w) -> np.ndarray:

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from hrm_opt.exceptions import BadInputError
+
 __all__ = [
     "HRMSpec",
     "PlatformSpec",
@@ -101,13 +103,13 @@ class HRMSpec:
 
     def __post_init__(self) -> None:
         if int(self.n_joints) != self.n_joints or self.n_joints < 1:
-            raise ValueError(f"n_joints must be a positive integer, got {self.n_joints!r}")
+            raise BadInputError(f"must be a positive integer, got {self.n_joints!r}", field="n_joints")
         for name in ("link_length", "link_radius", "joint_limit_deg", "joint_velocity"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+                raise BadInputError(f"must be a positive finite number, got {value!r}", field=name)
         if self.joint_limit_deg >= 90.0:
-            raise ValueError("joint_limit_deg must be below 90 deg for a universal joint")
+            raise BadInputError("must be below 90 deg for a universal joint", field="joint_limit_deg")
 
 
 def _f(x: float) -> str:

@@ -35,6 +35,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.result import Status
+
 from hrm_opt.robot.cable import CableDrive, CableModel
 
 __all__ = [
@@ -82,9 +85,9 @@ class TimingOptions:
 
     def __post_init__(self) -> None:
         if not (self.gridpoints >= 10):
-            raise ValueError(f"gridpoints must be >= 10, got {self.gridpoints}")
+            raise BadInputError(f"must be >= 10, got {self.gridpoints}", field="gridpoints")
         if not (math.isfinite(self.rate) and self.rate > 0):
-            raise ValueError(f"rate must be a positive number of Hz, got {self.rate}")
+            raise BadInputError(f"must be a positive number of Hz, got {self.rate}", field="rate")
 
 
 @dataclass
@@ -93,8 +96,12 @@ class TimedTrajectory:
 
     Attributes
     ----------
-    ok : bool
+    status : Status
+        ``SUCCESS``, ``INFEASIBLE`` (no parametrisation meets the limits) or ``FAILED``
+        (the input is not a certified result, or the spline leaves the certified
+        corridor).
     message : str
+        The duration and rate, or why it failed (naming the path position).
     t : (T,) array
         Time [s].
     q, qd : (T, nq) arrays
@@ -114,7 +121,7 @@ class TimedTrajectory:
         Times (``toppra_s``), grid size, where the parametrisation failed.
     """
 
-    ok: bool
+    status: Status
     message: str
     t: np.ndarray | None = None
     q: np.ndarray | None = None
@@ -127,10 +134,15 @@ class TimedTrajectory:
     deviation_m: float = math.nan
     stats: dict = field(default_factory=dict)
 
+    @property
+    def success(self) -> bool:
+        """True when the motion was parametrised within every limit."""
+        return self.status == Status.SUCCESS
+
     def summary(self) -> dict:
         """The figures added to a JSON result."""
         return {
-            "ok": self.ok,
+            "status": self.status.value,
             "message": self.message,
             "duration_s": self.duration,
             "rate_hz": self.stats.get("rate_hz"),
@@ -263,7 +275,7 @@ def _limits(problem):
         v[1], a[1] = lim.yaw_rate, lim.yaw_acceleration
     for name, arr in (("joint velocity", v), ("joint acceleration", a)):
         if not np.all(np.isfinite(arr) & (arr > 0)):
-            raise ValueError(f"{name} limits must be positive and finite, got {arr}")
+            raise BadInputError(f"limits must be positive and finite, got {arr}", field=name)
     return v, a
 
 
@@ -363,14 +375,17 @@ def time_parametrize(
         Added to those of :func:`path_constraints` (the extension point, e.g. for a
         cable tension margin).
 
-    Returns a :class:`TimedTrajectory` with ``ok = False`` and a message (naming the
-    path position where toppra failed) instead of raising.
+    Returns
+    -------
+    TimedTrajectory
+        With a failure status and a message (naming the path position where toppra
+        failed) instead of raising.
     """
     import toppra.algorithm as algo
 
     options = options or TimingOptions()
     if result.q is None or not result.success:
-        return TimedTrajectory(False, "only certified results can be time-parametrised")
+        return TimedTrajectory(Status.FAILED, "only certified results can be time-parametrised")
     s, qs = _path_samples(problem, result, options.knot_spacing)
     path = geometric_path(s, qs)
     note = ""
@@ -382,11 +397,13 @@ def time_parametrize(
             ok, why = _recertify(problem, path, s)
             note = " (knots 4x denser to stay in the certified corridor)"
         if not ok:
-            return TimedTrajectory(False, f"the spline leaves the certified corridor: {why}")
+            return TimedTrajectory(
+                Status.FAILED, f"the spline leaves the certified corridor: {why}"
+            )
     try:
         cons, limits = path_constraints(problem)
-    except ValueError as exc:
-        return TimedTrajectory(False, str(exc))
+    except BadInputError as exc:
+        return TimedTrajectory(Status.FAILED, str(exc))
     cons = [*cons, *extra_constraints]
     t0 = time.perf_counter()
     grid = adaptive_grid(path, options.gridpoints)
@@ -397,7 +414,8 @@ def time_parametrize(
     if traj is None:
         where = _failure_position(instance, grid)
         return TimedTrajectory(
-            False, f"toppra found no feasible parametrisation (fails at s = {where:.4g})",
+            Status.INFEASIBLE,
+            f"toppra found no feasible parametrisation (fails at s = {where:.4g})",
             stats=stats | {"failed_at_s": where},
         )  # fmt: skip
     out = _sample(problem, traj, path, limits, options, stats, note)
@@ -479,7 +497,7 @@ def _at_rate(problem, traj, limits, options, k: float) -> TimedTrajectory:
         h = problem.heading
         base[:, :2] = problem.base_position[:2] + q[:, [0]] * h[:2]
         base[:, 2] = problem.base_yaw + q[:, 1]
-    out = TimedTrajectory(True, "", t, q, qd, cables, cables_d, base, duration)
+    out = TimedTrajectory(Status.SUCCESS, "", t, q, qd, cables, cables_d, base, duration)
     out.utilisation = utilisation(out, limits)
     return out
 

@@ -70,7 +70,7 @@ class HeuristicScan:
         if not self.problem.task.orientation:
             e_a = 0.0
         return IkResult(
-            q, bool(res.converged), float(res.error), e_a, int(res.iterations),
+            q, res.status, float(res.error), e_a, int(res.iterations),
             time.perf_counter() - t0, f"heuristic: {res.message}",
         )  # fmt: skip
 

@@ -33,6 +33,8 @@ import casadi as ca
 import coal
 import numpy as np
 
+from hrm_opt.result import Status
+
 __all__ = ["IkOptions", "IkResult", "IkBase", "link_points"]
 
 
@@ -88,7 +90,9 @@ class IkResult:
     ----------
     q : (nq,) array
         The configuration [rad] (the last iterate when not converged).
-    converged : bool
+    status : Status
+        ``SUCCESS`` when the tip (and the camera axis) are within tolerance, else
+        ``FAILED``.
     position_error : float
         Tip error [m].
     axis_error : float
@@ -99,12 +103,17 @@ class IkResult:
     """
 
     q: np.ndarray
-    converged: bool
+    status: Status
     position_error: float
     axis_error: float
     iterations: int
     time_s: float
     message: str = ""
+
+    @property
+    def success(self) -> bool:
+        """Within tolerance (see :attr:`status`)."""
+        return self.status == Status.SUCCESS
 
 
 def link_points(nodes, samples: int):

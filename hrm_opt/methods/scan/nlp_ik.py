@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from hrm_opt.methods.registry import register_method
+from hrm_opt.result import Status
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
 
@@ -111,7 +112,8 @@ class NlpIk(IkBase):
         ok = e_p <= self.options.position_tolerance and (
             not self.orientation or e_a <= self.options.axis_tolerance
         )
-        return IkResult(q, ok, e_p, e_a, iterations, time.perf_counter() - t0, f"IPOPT: {status}")
+        st = Status.SUCCESS if ok else Status.FAILED
+        return IkResult(q, st, e_p, e_a, iterations, time.perf_counter() - t0, f"IPOPT: {status}")
 
 
 def solve_nlp_scan(problem, options: ScanOptions, seed: int = 0):

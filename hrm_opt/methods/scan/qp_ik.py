@@ -15,10 +15,11 @@ import casadi as ca
 import coal
 import numpy as np
 
-from hrm_opt.exceptions import BadInputError
+from hrm_opt.exceptions import BadInputError, SolverError
 from hrm_opt.geometry.scene import rotation_from_axis
 from hrm_opt.methods.qp_settings import solver_settings
 from hrm_opt.methods.registry import register_method
+from hrm_opt.result import Status
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
 
@@ -139,14 +140,17 @@ class QpIk(IkBase):
             Gm = sp.csc_matrix(np.array(G)) if G else None
             hv = np.array(h) if h else None
             scale = min(1.0, 0.02 / max(float(np.linalg.norm(b[:3])), 1e-12))
-            dq = qpsolvers.solve_qp(
-                sp.csc_matrix(np.diag(self.weights + 1e-6)), np.zeros(nq), Gm, hv,
-                sp.csc_matrix(A), scale * b, lb=lb, ub=ub, solver=o.qp_solver, **settings,
-            )  # fmt: skip
-            if dq is None or not np.all(np.isfinite(dq)):
+            try:
                 dq = qpsolvers.solve_qp(
-                    sp.csc_matrix(P), c, Gm, hv, lb=lb, ub=ub, solver=o.qp_solver, **settings
-                )
+                    sp.csc_matrix(np.diag(self.weights + 1e-6)), np.zeros(nq), Gm, hv,
+                    sp.csc_matrix(A), scale * b, lb=lb, ub=ub, solver=o.qp_solver, **settings,
+                )  # fmt: skip
+                if dq is None or not np.all(np.isfinite(dq)):
+                    dq = qpsolvers.solve_qp(
+                        sp.csc_matrix(P), c, Gm, hv, lb=lb, ub=ub, solver=o.qp_solver, **settings
+                    )
+            except Exception as exc:  # the backend's own exception types
+                raise SolverError(f"QP backend {o.qp_solver} failed at step {it}: {exc}") from exc
             if dq is None or not np.all(np.isfinite(dq)):
                 msg = f"QP failed at step {it}"
                 break
@@ -160,7 +164,8 @@ class QpIk(IkBase):
                 break
         e_p, e_a = self.errors(q, target, axis)
         ok = e_p <= o.position_tolerance and (not self.orientation or e_a <= o.axis_tolerance)
-        return IkResult(q, ok, e_p, e_a, it, time.perf_counter() - t0, f"QP IK: {msg}")
+        st = Status.SUCCESS if ok else Status.FAILED
+        return IkResult(q, st, e_p, e_a, it, time.perf_counter() - t0, f"QP IK: {msg}")
 
 
 _NODE_JAC: dict = {}

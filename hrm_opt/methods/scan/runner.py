@@ -15,9 +15,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from hrm_opt.exceptions import BadInputError
-from hrm_opt.methods.scan.ik import IkOptions
-from hrm_opt.result import Result, Status
+from hrm_opt.exceptions import BadInputError, SolverError
+from hrm_opt.methods.scan.ik import IkOptions, IkResult
+from hrm_opt.result import PointOutcome, Result, Status
 
 __all__ = ["ScanOptions", "run_scan", "point_solver", "joint_motion"]
 
@@ -105,14 +105,22 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
     n = len(path)
     qs = np.full((n, problem.robot.nq), np.nan)
     q_prev = np.asarray(task.initial, dtype=float)
-    failed, iters, times = [], [], []
+    failed, iters, times, points = [], [], [], []
     t0 = time.perf_counter()
     stopped = None
     for k in range(n):
-        r = solver.solve(path.positions[k], path.axes[k], q_prev)
+        try:
+            r = solver.solve(path.positions[k], path.axes[k], q_prev)
+        except SolverError as exc:  # the point fails, the scan goes on (or stops)
+            r = IkResult(q_prev, Status.ERROR, math.nan, math.nan, 0, 0.0, f"solver: {exc}")
         iters.append(r.iterations)
         times.append(r.time_s)
-        if r.converged and np.all(np.isfinite(r.q)):
+        ok = r.success and np.all(np.isfinite(r.q))
+        points.append(
+            PointOutcome(k, Status.SUCCESS if ok else r.status, r.message,
+                         iterations=int(r.iterations), time_s=float(r.time_s))
+        )  # fmt: skip
+        if ok:
             qs[k] = r.q
             q_prev = r.q
         else:
@@ -120,6 +128,8 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
             if task.on_failure == "stop":
                 stopped = k
                 break
+    for k in range(len(points), n):
+        points.append(PointOutcome(k, Status.FAILED, f"not attempted: stopped at point {stopped}"))
     solve_time = time.perf_counter() - t0
     result = Result(
         problem=problem.name,
@@ -141,6 +151,7 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
         },
     )
     result.q = qs
+    result.points = points
     result.d = np.arange(n, dtype=float)
     result.nodes = np.array(path.positions)
     result.path_length_m = float(path.length())
@@ -152,6 +163,13 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
     result.min_clearance_m = cert.min_clearance_m
     result.max_bend_deg = cert.max_bend_deg
     result.metrics.update({k: v for k, v in cert.extra.items() if not isinstance(v, list)})
+    # the certifier's own per-point errors (Pinocchio FK), and its verdict per point
+    e_pos, e_ax = cert.extra["position_error_m"], cert.extra["axis_error_deg"]
+    for p in points:
+        p.position_error_m, p.axis_error_deg = float(e_pos[p.index]), float(e_ax[p.index])
+        if p.success and not (p.position_error_m <= task.position_tolerance):
+            p.status = Status.FAILED
+            p.message = f"certifier: tip error {p.position_error_m * 1000:.3f} mm"
     note = ""
     if failed:
         k, msg, err = failed[0]
@@ -167,7 +185,7 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
             f"{cert.extra['position_error_max_m'] * 1000:.3f} mm"
         )
     else:
-        result.status = Status.COLLISION if cert.status == "collision" else Status.FAILED
+        result.status = Status.COLLISION if cert.status == Status.COLLISION else Status.FAILED
         parts = [p for p in (note, "; ".join(cert.failures)) if p]
         result.message = "; ".join(parts)
     return result

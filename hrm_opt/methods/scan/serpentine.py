@@ -129,6 +129,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hrm_opt.exceptions import BadInputError
+from hrm_opt.result import Status
+
 __all__ = [
     "SerpentineOptions",
     "SerpentineResult",
@@ -179,17 +182,17 @@ class SerpentineOptions:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.tolerance) and self.tolerance > 0.0):
-            raise ValueError(f"tolerance must be a positive finite float, got {self.tolerance}")
+            raise BadInputError(f"must be a positive finite float, got {self.tolerance}", field="tolerance")
         if isinstance(self.max_iterations, bool) or int(self.max_iterations) != self.max_iterations:
-            raise ValueError(f"max_iterations must be an integer, got {self.max_iterations!r}")
+            raise BadInputError(f"must be an integer, got {self.max_iterations!r}", field="max_iterations")
         if self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+            raise BadInputError(f"must be >= 1, got {self.max_iterations}", field="max_iterations")
         if isinstance(self.stall_window, bool) or int(self.stall_window) != self.stall_window:
-            raise ValueError(f"stall_window must be an integer, got {self.stall_window!r}")
+            raise BadInputError(f"must be an integer, got {self.stall_window!r}", field="stall_window")
         if self.stall_window < 0:
-            raise ValueError(f"stall_window must be >= 0, got {self.stall_window}")
+            raise BadInputError(f"must be >= 0, got {self.stall_window}", field="stall_window")
         if not (math.isfinite(self.stall_ratio) and 0.0 < self.stall_ratio <= 1.0):
-            raise ValueError(f"stall_ratio must be in (0, 1], got {self.stall_ratio!r}")
+            raise BadInputError(f"must be in (0, 1], got {self.stall_ratio!r}", field="stall_ratio")
 
 
 @dataclass
@@ -204,8 +207,9 @@ class SerpentineResult:
         Accepted iterations (damped retries of a colliding step not counted).
     error : float
         Tip error ``|P_N - P_T|`` [m].
-    converged : bool
-        ``error <= tolerance`` (and, with a tip direction, the last link along it).
+    status : Status
+        ``SUCCESS`` when converged: ``error <= tolerance`` (and, with a tip direction,
+        the last link along it); ``FAILED`` otherwise (cap, stall, blocked update).
     message : str
         Human-readable reason for stopping.
     """
@@ -213,8 +217,13 @@ class SerpentineResult:
     nodes: np.ndarray
     iterations: int
     error: float
-    converged: bool
+    status: Status
     message: str = field(default="")
+
+    @property
+    def success(self) -> bool:
+        """Converged (see :attr:`status`)."""
+        return self.status == Status.SUCCESS
 
 
 # --------------------------------------------------------------------------- helpers
@@ -247,16 +256,16 @@ def bend_limits(
         ``confined_joints`` joints, ``limit * lambda_work`` after.
     """
     if int(n_joints) != n_joints or n_joints < 1:
-        raise ValueError(f"n_joints must be a positive integer, got {n_joints!r}")
+        raise BadInputError(f"must be a positive integer, got {n_joints!r}", field="n_joints")
     if int(confined_joints) != confined_joints or not 0 <= confined_joints <= n_joints:
-        raise ValueError(f"confined_joints must be an integer in [0, {n_joints}]")
+        raise BadInputError(f"must be an integer in [0, {n_joints}]", field="confined_joints")
     for name, val in (
         ("limit", limit),
         ("lambda_confined", lambda_confined),
         ("lambda_work", lambda_work),
     ):
         if not (math.isfinite(val) and val >= 0.0):
-            raise ValueError(f"{name} must be a non-negative finite float, got {val!r}")
+            raise BadInputError(f"must be a non-negative finite float, got {val!r}", field=name)
     out = np.full(int(n_joints), float(limit) * float(lambda_work))
     out[: int(confined_joints)] = float(limit) * float(lambda_confined)
     return out
@@ -334,7 +343,7 @@ def sample_configurations(
     lim = np.asarray(limits, dtype=float)
     if lim.ndim == 0:
         if n_links is None:
-            raise ValueError("limits is a scalar: n_links is required")
+            raise BadInputError("is a scalar: n_links is required", field="limits")
         lim = np.full(int(n_links), float(lim))
     h = _unit3(heading, "heading")
     nodes = np.empty((int(n), lim.size + 1, 3))
@@ -358,10 +367,10 @@ def sample_configurations(
 def _unit3(v, name: str) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     if a.shape != (3,) or not np.isfinite(a).all():
-        raise ValueError(f"{name} must be a finite 3-vector, got shape {a.shape}")
+        raise BadInputError(f"must be a finite 3-vector, got shape {a.shape}", field=name)
     n = float(np.linalg.norm(a))
     if n < 1e-12:
-        raise ValueError(f"{name} must be non-zero")
+        raise BadInputError("must be non-zero", field=name)
     return a / n
 
 
@@ -369,9 +378,9 @@ def _check_link_length(link_length) -> float:
     try:
         L = float(link_length)
     except (TypeError, ValueError):
-        raise ValueError(f"link_length must be a float, got {link_length!r}") from None
+        raise BadInputError(f"must be a float, got {link_length!r}", field="link_length") from None
     if not (math.isfinite(L) and L > 0.0):
-        raise ValueError(f"link_length must be positive and finite, got {link_length!r}")
+        raise BadInputError(f"must be positive and finite, got {link_length!r}", field="link_length")
     return L
 
 
@@ -380,21 +389,22 @@ def _check_limits(limits, n: int) -> np.ndarray:
     if lim.ndim == 0:
         lim = np.full(n, float(lim))
     if lim.shape != (n,):
-        raise ValueError(f"limits must be a float or have shape ({n},), got shape {lim.shape}")
+        raise BadInputError(f"must be a float or have shape ({n},), got shape {lim.shape}", field="limits")
     if not np.isfinite(lim).all() or (lim < 0.0).any():
-        raise ValueError("limits must be finite and non-negative [rad]")
+        raise BadInputError("must be finite and non-negative [rad]", field="limits")
     return np.minimum(lim, math.pi)
 
 
 def _check_chain(P: np.ndarray, L: float, name: str = "nodes0") -> None:
     if not np.isfinite(P).all():
-        raise ValueError(f"{name} must be finite")
+        raise BadInputError("must be finite", field=name)
     seg = P[..., 1:, :] - P[..., :-1, :]
     lens = np.sqrt(np.einsum("...i,...i->...", seg, seg))
     bad = float(np.abs(lens - L).max())
     if bad > _LENGTH_TOL:
-        raise ValueError(
-            f"{name}: link lengths differ from link_length={L} by up to {bad:.3g} m (> 1e-6 m)"
+        raise BadInputError(
+            f"link lengths differ from link_length={L} by up to {bad:.3g} m (> 1e-6 m)",
+            field=name,
         )
 
 
@@ -670,19 +680,19 @@ def serpentine_ik(
     L = _check_link_length(link_length)
     P = np.asarray(nodes0, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < 2:
-        raise ValueError(f"nodes0 must have shape (N+1, 3) with N >= 1, got {P.shape}")
+        raise BadInputError(f"must have shape (N+1, 3) with N >= 1, got {P.shape}", field="nodes0")
     _check_chain(P, L)
     N = P.shape[0] - 1
     T = np.asarray(target, dtype=float)
     if T.shape != (3,) or not np.isfinite(T).all():
-        raise ValueError(f"target must be a finite 3-vector, got {target!r}")
+        raise BadInputError(f"must be a finite 3-vector, got {target!r}", field="target")
     lim = _check_limits(limits, N)
     h = tuple(_unit3(heading, "heading").tolist())
     d = None if tip_direction is None else tuple(_unit3(tip_direction, "tip_direction").tolist())
     if not isinstance(options, SerpentineOptions):
-        raise ValueError("options must be a SerpentineOptions")
+        raise BadInputError("must be a SerpentineOptions", field="options")
     if collides is not None and not callable(collides):
-        raise ValueError("collides must be callable or None")
+        raise BadInputError("must be callable or None", field="collides")
     C, S, CL = _cone_tables(lim)
     tol = options.tolerance
     fwd = bool(options.forward_cones)
@@ -692,7 +702,8 @@ def serpentine_ik(
     X, Y, Z = P.T.tolist()
 
     def result(X, Y, Z, it, err, conv, msg):
-        return SerpentineResult(np.array([X, Y, Z]).T.copy(), it, float(err), conv, msg)
+        status = Status.SUCCESS if conv else Status.FAILED
+        return SerpentineResult(np.array([X, Y, Z]).T.copy(), it, float(err), status, msg)
 
     def tip_err(X, Y, Z):
         return math.sqrt((X[N] - tx) ** 2 + (Y[N] - ty) ** 2 + (Z[N] - tz) ** 2)
@@ -956,31 +967,31 @@ def serpentine_ik_batch(
     L = _check_link_length(link_length)
     T = np.asarray(targets, dtype=float)
     if T.ndim != 2 or T.shape[1] != 3:
-        raise ValueError(f"targets must have shape (B, 3), got {T.shape}")
+        raise BadInputError(f"must have shape (B, 3), got {T.shape}", field="targets")
     if not np.isfinite(T).all():
-        raise ValueError("targets must be finite")
+        raise BadInputError("must be finite", field="targets")
     B = T.shape[0]
     P0 = np.asarray(nodes0, dtype=float)
     if P0.ndim == 2:
         P0 = np.broadcast_to(P0, (B, *P0.shape))
     if P0.ndim != 3 or P0.shape[0] != B or P0.shape[2] != 3 or P0.shape[1] < 2:
-        raise ValueError(f"nodes0 must have shape (N+1, 3) or ({B}, N+1, 3), got {P0.shape}")
+        raise BadInputError(f"must have shape (N+1, 3) or ({B}, N+1, 3), got {P0.shape}", field="nodes0")
     _check_chain(P0, L)
     N = P0.shape[1] - 1
     lim = _check_limits(limits, N)
     h = _unit3(heading, "heading")
     if not isinstance(options, SerpentineOptions):
-        raise ValueError("options must be a SerpentineOptions")
+        raise BadInputError("must be a SerpentineOptions", field="options")
     d = None
     if tip_direction is not None:
         D = np.asarray(tip_direction, dtype=float)
         if D.shape == (3,):
             D = np.broadcast_to(D, (B, 3))
         if D.shape != (B, 3) or not np.isfinite(D).all():
-            raise ValueError(f"tip_direction must have shape (3,) or ({B}, 3) and be finite")
+            raise BadInputError(f"must have shape (3,) or ({B}, 3) and be finite", field="tip_direction")
         nrm = np.linalg.norm(D, axis=1, keepdims=True)
         if (nrm < 1e-12).any():
-            raise ValueError("tip_direction must be non-zero")
+            raise BadInputError("must be non-zero", field="tip_direction")
         d = np.ascontiguousarray((D / nrm).T)
     C, S, CL = _cone_tables(lim)
     tol = options.tolerance

@@ -80,7 +80,7 @@ def table_iii(
             for j, t in enumerate(targets):
                 r = ik.solve(t, np.array([1.0, 0.0, 0.0]), q0)
                 its[j], ts[j] = r.iterations, r.time_s
-                ok[j] = r.converged and float(np.max(robot.bend_angles(r.q) - lim)) <= 1e-6
+                ok[j] = r.success and float(np.max(robot.bend_angles(r.q) - lim)) <= 1e-6
             rows.append(table_row(tol, lim_deg, ok, its, ts))
     return rows
 
@@ -143,7 +143,7 @@ def heuristic_table_iii(
                 r = serpentine_ik(straight, targets[j], link_length, lim, options=opts)
                 ts[j] = time.perf_counter() - t0
                 its[j] = r.iterations
-                ok[j] = r.converged
+                ok[j] = r.success
             rows.append(table_row(tol, lim_deg, ok, its, ts))
     return rows
 

@@ -43,6 +43,7 @@ import numpy as np
 
 from hrm_opt.geometry.envelope import envelope_points, segment_points
 from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
+from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
@@ -88,9 +89,9 @@ class GeometricOptions:
 
     def __post_init__(self) -> None:
         if not (0 < self.delta_theta_deg <= 30):
-            raise ValueError("delta_theta_deg must be in (0, 30]")
+            raise BadInputError("must be in (0, 30]", field="delta_theta_deg")
         if self.lookahead < 1 or self.max_rotations < 1:
-            raise ValueError("lookahead and max_rotations must be >= 1")
+            raise BadInputError("lookahead and max_rotations must be >= 1", field="lookahead")
 
 
 class CornerChecker:

@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 
 from hrm_opt.geometry.tracking import NodePath
+from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.registry import register_method
@@ -60,7 +61,7 @@ class NlpOptions(PathOptOptions):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.warm_start not in ("geometric", "reference"):
-            raise ValueError("warm_start must be 'geometric' or 'reference'")
+            raise BadInputError("must be 'geometric' or 'reference'", field="warm_start")
 
     def path_options(self) -> PathOptOptions:
         fields = {k: v for k, v in asdict(self).items() if k in PathOptOptions.__dataclass_fields__}

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hrm_opt.exceptions import BadInputError
+
 from hrm_opt.geometry.envelope import corner_rear_range, envelope_points, segment_points
 from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
@@ -111,9 +113,11 @@ class PathOptOptions:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.margin) and self.margin >= 0):
-            raise ValueError(f"margin must be >= 0, got {self.margin}")
+            raise BadInputError(f"must be >= 0, got {self.margin}", field="margin")
         if self.envelope_samples < 3 or self.link_samples < 2:
-            raise ValueError("envelope_samples >= 3 and link_samples >= 2 are needed")
+            raise BadInputError(
+                "envelope_samples >= 3 and link_samples >= 2 are needed", field="envelope_samples"
+            )
 
 
 @dataclass

@@ -92,7 +92,7 @@ class SqpOptions(PathOptOptions):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.warm_start not in ("geometric", "reference"):
-            raise ValueError("warm_start must be 'geometric' or 'reference'")
+            raise BadInputError("must be 'geometric' or 'reference'", field="warm_start")
 
     def path_options(self) -> PathOptOptions:
         names = PathOptOptions.__dataclass_fields__
