@@ -14,8 +14,8 @@ import time
 import pytest
 
 from hrm_opt.apps import cli
-from hrm_opt.apps.batch import batch
-from hrm_opt.apps.batch.batch import (
+from hrm_opt.apps.batch import plan as batch
+from hrm_opt.apps.batch.plan import (
     BatchProblem,
     Param,
     parse_params,
@@ -36,7 +36,7 @@ CYL2 = "family:cylinders?n=2"
 #: The CLI with the batch commands, for subprocesses (`python -c CODE ARGS`).
 CODE = (
     "from hrm_opt.apps import cli\n"
-    "from hrm_opt.apps.batch import batch\n"
+    "from hrm_opt.apps.batch import plan as batch\n"
     "if batch.register not in cli._REGISTRY: cli._REGISTRY.append(batch.register)\n"
     "raise SystemExit(cli.main())\n"
 )
