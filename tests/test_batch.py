@@ -14,7 +14,8 @@ import time
 import pytest
 
 from hrm_opt.apps import cli
-from hrm_opt.apps.batch import plan as batch
+from hrm_opt.apps.batch import cli as batch_cli
+from hrm_opt.apps.batch import plan as batch_plan
 from hrm_opt.apps.batch.plan import (
     BatchProblem,
     Param,
@@ -36,15 +37,15 @@ CYL2 = "family:cylinders?n=2"
 #: The CLI with the batch commands, for subprocesses (`python -c CODE ARGS`).
 CODE = (
     "from hrm_opt.apps import cli\n"
-    "from hrm_opt.apps.batch import plan as batch\n"
-    "if batch.register not in cli._REGISTRY: cli._REGISTRY.append(batch.register)\n"
+    "from hrm_opt.apps.batch import cli as batch_cli\n"
+    "if batch_cli.register not in cli._REGISTRY: cli._REGISTRY.append(batch_cli.register)\n"
     "raise SystemExit(cli.main())\n"
 )
 
 
 def main(*args: str) -> int:
-    if batch.register not in cli._REGISTRY:
-        cli._REGISTRY.append(batch.register)
+    if batch_cli.register not in cli._REGISTRY:
+        cli._REGISTRY.append(batch_cli.register)
     return cli.main([str(a) for a in args])
 
 
@@ -91,7 +92,7 @@ def test_parse_seeds_and_params():
 
 
 def test_cross_product_size_and_order():
-    probs = [BatchProblem(load_problem(SINE)), *batch.collect_problems([CYL2])]
+    probs = [BatchProblem(load_problem(SINE)), *batch_plan.collect_problems([CYL2])]
     params = parse_params(["margin=0.002,0.003", "geometric.lookahead=2,3,4"])
     plan = plan_batch(probs, ["geometric", "sqp"], [0, 1], params)
     # per problem: geometric 2 margins x 3 lookaheads x 2 seeds + sqp 2 margins x 2 seeds
@@ -109,7 +110,7 @@ def test_every_method_has_an_options_class():
 
     for kind in ("traverse", "scan"):
         for m in available_methods(kind):
-            assert batch._option_class(kind, m) is not None, (kind, m)
+            assert batch_plan._option_class(kind, m) is not None, (kind, m)
 
 
 # ---------------------------------------------------------------- a small batch and resume
@@ -203,7 +204,7 @@ def test_kill_and_resume(tmp_path):
     got = rows(db, "id, status, result_json")
     ids = [g[0] for g in got]
     h = load_problem(SINE).content_hash
-    expected = {batch.run_id(h, "geometric", {}, s) for s in range(12)}
+    expected = {batch_plan.run_id(h, "geometric", {}, s) for s in range(12)}
     assert len(ids) == 12 and set(ids) == expected
     for _, status, text in got:
         r = Result.from_dict(json.loads(text))
@@ -325,7 +326,7 @@ def test_register_twice_is_harmless():
     import argparse
 
     sub = argparse.ArgumentParser().add_subparsers()
-    batch.register(sub)
-    batch.register(sub)
+    batch_cli.register(sub)
+    batch_cli.register(sub)
     assert {"batch", "report"} <= set(sub.choices)
     assert os.environ.get("HRM_OPT_BATCH_FAULT") is None

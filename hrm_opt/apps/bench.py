@@ -312,7 +312,7 @@ def bench_batch(repeats: int) -> list[Measurement]:
     """Batch throughput (runs/s) with 1 and 2 workers: geometric on a cylinders family."""
     import tempfile
 
-    from hrm_opt.apps.batch.plan import BatchOptions, collect_problems, plan_batch, run_batch
+    from hrm_opt.apps.batch import BatchOptions, collect_problems, plan_batch, run_batch
 
     n = 6 if repeats <= 3 else 20
     problems = collect_problems([f"family:cylinders?n={n}&gap=1.1..1.6&seed=0"])

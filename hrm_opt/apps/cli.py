@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable
 
 from hrm_opt._version import __version__
-from hrm_opt.apps.batch import plan as _batch
+from hrm_opt.apps.batch import cli as _batch
 from hrm_opt.exceptions import BadInputError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2

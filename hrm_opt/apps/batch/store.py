@@ -11,7 +11,7 @@ Tables
     ``key``/``value`` text pairs: ``schema_version`` (:data:`SCHEMA_VERSION`),
     ``created_at``, ``created_by``.
 ``runs``
-    One row per run, keyed by the run id (see :func:`hrm_opt.apps.batch.batch.run_id`): the problem
+    One row per run, keyed by the run id (see :func:`hrm_opt.apps.batch.plan.run_id`): the problem
     (name, source, content hash), method, options JSON, seed, the outcome (status,
     message, path length [m], certified min clearance [m], max bend [deg], solve time
     [s], wall time of the worker process [s]), timings/stats JSON, the host and library
@@ -107,7 +107,7 @@ class RunRecord:
     Attributes
     ----------
     id : str
-        Run id (hex SHA-256, see :func:`hrm_opt.apps.batch.batch.run_id`).
+        Run id (hex SHA-256, see :func:`hrm_opt.apps.batch.plan.run_id`).
     problem, problem_source, problem_hash : str
         Problem name, where it came from (file or family member), content hash.
     method : str

@@ -1,0 +1,235 @@
+"""The ``hrm-opt batch`` and ``hrm-opt report`` subcommands.
+
+``hrm-opt batch PROBLEMS... --methods geometric,sqp --seeds 0..9 --db results.sqlite``
+solves the cross product of problems, methods, option values (``--param``) and seeds
+(see :mod:`hrm_opt.apps.batch.plan`), one worker process per run, locally
+(``--workers N``) or on Dask (``--dask ADDRESS`` or ``--dask local``), storing each run
+in SQLite as it finishes (see :mod:`hrm_opt.apps.batch.run`). Re-running the same
+command skips the runs already stored, so an interrupted batch is resumed by running it
+again.
+
+``hrm-opt report results.sqlite --group-by method,problem`` prints the runs, success
+rate, medians and 95th percentiles of path length, clearance and solve time per group,
+and writes them as CSV (``--csv``) or bars (``--plot``) (see
+:mod:`hrm_opt.apps.batch.report`).
+
+:func:`register` adds both to ``hrm-opt``'s subparsers. This is the only module of
+:mod:`hrm_opt.apps.batch` that prints, and the only one that draws a progress bar (tqdm,
+imported when a batch starts).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+from hrm_opt.apps.batch.plan import collect_problems, parse_params, parse_seeds, plan_batch
+from hrm_opt.apps.batch.report import (
+    GROUP_KEYS,
+    format_summary,
+    plot_summary,
+    summarize_rows,
+    write_csv,
+)
+from hrm_opt.apps.batch.run import BatchOptions, run_batch
+from hrm_opt.apps.batch.store import ResultStore, RunRecord, check_store
+from hrm_opt.exceptions import BadInputError
+
+__all__ = ["register"]
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def _positive_seconds(text: str) -> float:
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return value
+
+
+def _progress_bar(quiet: bool):
+    """``(on_start, progress, close)`` callbacks drawing a tqdm bar on stderr."""
+    state: dict = {"bar": None, "ok": 0, "failed": 0, "error": 0}
+    if quiet:
+        return None, None, lambda: None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None, None, lambda: None
+
+    def on_start(todo: int, skipped: int) -> None:
+        if todo:
+            desc = f"batch ({skipped} stored before)" if skipped else "batch"
+            state["bar"] = tqdm(total=todo, desc=desc, unit="run", file=sys.stderr, smoothing=0.1)
+
+    def progress(rec: RunRecord) -> None:
+        key = {"success": "ok", "error": "error"}.get(rec.status, "failed")
+        state[key] += 1
+        bar = state["bar"]
+        bar.set_postfix_str(
+            f"ok {state['ok']}, failed {state['failed']}, error {state['error']}", refresh=False
+        )
+        bar.update()
+
+    def close() -> None:
+        if state["bar"] is not None:
+            state["bar"].close()
+
+    return on_start, progress, close
+
+
+def _cmd_batch(args) -> int:
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else None
+    params = parse_params(args.param or [])
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    options = BatchOptions(
+        workers=args.workers, dask=args.dask, timeout_s=args.timeout, retry_errors=args.retry_errors
+    )
+    check_store(args.db)
+    problems = collect_problems(args.problems)
+    plan = plan_batch(problems, methods, seeds, params)
+    if not plan.runs:
+        pairs = ", ".join(f"{m} on {p}" for p, m in plan.inapplicable[:3])
+        raise BadInputError(
+            f"nothing to run: the methods do not apply ({pairs})", field="--methods"
+        )
+    on_start, progress, close = _progress_bar(args.quiet)
+    try:
+        report = run_batch(plan.runs, args.db, options, on_start=on_start, progress=progress)
+    finally:
+        close()
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(report.statuses.items()))
+    ran = (
+        f"{report.stored} run now in {report.elapsed_s:.1f} s on {report.workers} "
+        f"{report.executor} workers, {report.throughput:.2f} runs/s"
+        if report.executor
+        else "0 run now"
+    )
+    print(
+        f"batch: {report.total} runs ({report.skipped} already stored, {ran}); {counts}; "
+        f"results in {args.db}"
+    )
+    if plan.inapplicable:
+        p, m = plan.inapplicable[0]
+        print(
+            f"batch: {len(plan.inapplicable)} problem/method pairs skipped (the method does not "
+            f"apply to the task kind), e.g. {m} on {p}"
+        )
+    if report.errors:
+        hint = "" if args.retry_errors else " (--retry-errors runs them again)"
+        print(f"batch: {report.errors} runs ended with status error{hint}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def _cmd_report(args) -> int:
+    group_by = [k.strip() for k in args.group_by.split(",") if k.strip()]
+    if not group_by or any(k not in GROUP_KEYS for k in group_by):
+        bad = next((k for k in group_by if k not in GROUP_KEYS), "")
+        raise BadInputError(
+            f"cannot group by {bad!r}; valid: {', '.join(GROUP_KEYS)}", field="--group-by"
+        )
+    with ResultStore(args.db, readonly=True) as store:
+        rows = store.rows()
+    if not rows:
+        print(f"{args.db}: no runs stored")
+        return EXIT_OK
+    summary = summarize_rows(rows, group_by)
+    print(format_summary(summary, group_by))
+    print("(length and clearance over the successes, solve time over the runs not ending in error)")
+    if args.csv:
+        write_csv(args.csv, summary, group_by)
+        print(f"csv: {args.csv}")
+    if args.plot:
+        plot_summary(args.plot, summary, group_by)
+        print(f"plot: {args.plot}")
+    return EXIT_OK
+
+
+def register(sub) -> None:
+    """Add the ``batch`` and ``report`` subcommands to ``hrm-opt``'s subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        What ``ArgumentParser.add_subparsers`` returned. Calling this twice is harmless.
+    """
+    if "batch" in sub.choices:
+        return
+    b = sub.add_parser(
+        "batch",
+        help="solve problems x methods x options x seeds into an SQLite database (resumable)",
+        description=(
+            "Solve the cross product of problems, methods, option values and seeds, one "
+            "worker process per run, storing each run in SQLite as it finishes. Running the "
+            "same command again skips the runs already stored."
+        ),
+    )
+    b.add_argument(
+        "problems",
+        nargs="+",
+        metavar="PROBLEM",
+        help="problem file, folder of *.toml files (not recursive), or family:KIND?n=..",
+    )
+    b.add_argument("--methods", required=True, help="comma-separated method names")
+    b.add_argument(
+        "--param",
+        action="append",
+        metavar="[METHOD.]KEY=V1,V2",
+        help="method option values to sweep (repeatable); bool, int, float or string",
+    )
+    b.add_argument(
+        "--seeds", default=None, help="seeds: 0..9 (inclusive), 0,3,5 (default each problem's)"
+    )
+    b.add_argument("--db", required=True, metavar="FILE.sqlite", help="results database")
+    b.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        help=f"worker processes at a time (default the CPU count, {os.cpu_count()})",
+    )
+    b.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        default=None,
+        help="run on a Dask scheduler (tcp://host:8786) or 'local' for a LocalCluster",
+    )
+    b.add_argument(
+        "--timeout",
+        type=_positive_seconds,
+        default=None,
+        metavar="S",
+        help="wall-clock limit per run, worker start-up included [s]",
+    )
+    b.add_argument("--retry-errors", action="store_true", help="run again the runs stored as error")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(func=_cmd_batch)
+
+    r = sub.add_parser("report", help="compare the runs of a batch database")
+    r.add_argument("db", metavar="DB.sqlite", help="results database of hrm-opt batch")
+    r.add_argument(
+        "--group-by",
+        default="method,options",
+        help=f"comma-separated columns of {', '.join(GROUP_KEYS)} (default method,options)",
+    )
+    r.add_argument("--csv", metavar="FILE", help="write the table as CSV")
+    r.add_argument("--plot", metavar="FILE.png", help="draw the table as bars")
+    r.set_defaults(func=_cmd_report)

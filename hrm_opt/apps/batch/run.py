@@ -1,0 +1,220 @@
+"""Running a batch: what runs, how, and what it did.
+
+Each run of a plan (:func:`hrm_opt.apps.batch.plan.plan_batch`) is solved in its own
+worker process (:mod:`hrm_opt.apps.batch.executors`): locally (``workers``) or on Dask
+(``dask``, an address or ``"local"``). :func:`run_batch` stores each result in SQLite
+(:mod:`hrm_opt.apps.batch.store`) as it finishes, from this process only; running the
+same plan again skips the runs already stored, so an interrupted batch is resumed by
+running it again.
+
+Nothing here prints or draws progress: :func:`run_batch` reports through its optional
+``on_start`` and ``progress`` callbacks (:mod:`hrm_opt.apps.batch.cli` draws them as a
+progress bar).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hrm_opt.apps.batch.plan import RunSpec
+from hrm_opt.apps.batch.store import ResultStore, RunRecord, check_store
+from hrm_opt.exceptions import BadInputError
+
+__all__ = ["BatchOptions", "BatchReport", "run_batch"]
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """How a batch runs.
+
+    Attributes
+    ----------
+    workers : int or None
+        Worker processes at a time (local pool or ``--dask local``). Default
+        ``os.cpu_count()``.
+    dask : str or None
+        Dask scheduler address, ``"local"`` for a ``LocalCluster``, or None for the local
+        process pool.
+    timeout_s : float or None
+        Wall-clock limit per run, worker start-up included [s]; a run over it is stored
+        as ``error`` ("timed out after ... s"). Default None (no limit).
+    retry_errors : bool
+        Run again the runs stored with status ``error`` (and replace their rows).
+    """
+
+    workers: int | None = None
+    dask: str | None = None
+    timeout_s: float | None = None
+    retry_errors: bool = False
+
+    def __post_init__(self) -> None:
+        if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
+            raise BadInputError(
+                f"must be a positive integer, got {self.workers!r}", field="workers"
+            )
+        if self.timeout_s is not None and not (
+            math.isfinite(self.timeout_s) and self.timeout_s > 0
+        ):
+            raise BadInputError(
+                f"must be a positive number of seconds, got {self.timeout_s!r}", field="timeout_s"
+            )
+
+
+@dataclass
+class BatchReport:
+    """What a batch did.
+
+    Attributes
+    ----------
+    total : int
+        Runs in the plan.
+    skipped : int
+        Runs already stored (not run again).
+    stored : int
+        Runs run and stored by this call.
+    statuses : dict
+        ``{status: count}`` over every run of the plan (stored before or now).
+    elapsed_s : float
+        Wall-clock time of the runs [s].
+    executor : str
+        ``"local"`` or ``"dask"`` (empty when nothing had to run); ``workers`` the runs
+        in flight at a time.
+    """
+
+    total: int = 0
+    skipped: int = 0
+    stored: int = 0
+    statuses: dict = field(default_factory=dict)
+    elapsed_s: float = 0.0
+    executor: str = ""
+    workers: int = 0
+
+    @property
+    def errors(self) -> int:
+        """Runs of the plan stored with status ``error``."""
+        return int(self.statuses.get("error", 0))
+
+    @property
+    def throughput(self) -> float:
+        """Runs stored per second of wall-clock time [1/s]."""
+        return self.stored / self.elapsed_s if self.elapsed_s > 0 else math.nan
+
+
+def _record(spec: RunSpec, outcome: dict) -> RunRecord:
+    return RunRecord(
+        id=spec.id,
+        problem=spec.problem,
+        problem_source=spec.source,
+        problem_hash=spec.problem_hash,
+        method=spec.method,
+        options=spec.options,
+        seed=spec.seed,
+        result=outcome["result"],
+        host=str(outcome.get("host", "")),
+        versions=outcome.get("versions") or {},
+        started_at=str(outcome.get("started_at", "")),
+        finished_at=str(outcome.get("finished_at", "")),
+        wall_time_s=float(outcome.get("wall_time_s", math.nan)),
+    )
+
+
+def run_batch(
+    runs: Sequence[RunSpec],
+    db: str | Path | ResultStore,
+    options: BatchOptions | None = None,
+    *,
+    executor=None,
+    on_start: Callable[[int, int], None] | None = None,
+    progress: Callable[[RunRecord], None] | None = None,
+) -> BatchReport:
+    """Run what is not stored yet and store each run as it finishes.
+
+    Parameters
+    ----------
+    runs : sequence of RunSpec
+        From :func:`~hrm_opt.apps.batch.plan.plan_batch`.
+    db : str, Path or ResultStore
+        The results database (created when missing).
+    options : BatchOptions, optional
+    executor : Executor, optional
+        Use this executor instead of making one from ``options`` (it is not closed).
+    on_start : callable, optional
+        Called with ``(runs to do, runs skipped)`` once the pending runs are known:
+        ``on_start(todo: int, skipped: int)``, once, before the first run (also when
+        there is nothing to do).
+    progress : callable, optional
+        Called with each :class:`RunRecord` after it is stored:
+        ``progress(record: RunRecord)``, in the calling thread, in order of completion.
+
+    Returns
+    -------
+    BatchReport
+
+    Raises
+    ------
+    BadInputError
+        A refused database (see :func:`hrm_opt.apps.batch.store.check_store`) or an unreachable
+        Dask scheduler, before anything is stored.
+
+    Notes
+    -----
+    Nothing is printed; the callbacks are the only progress reporting (the
+    ``hrm-opt batch`` progress bar is drawn by :mod:`hrm_opt.apps.batch.cli`).
+    """
+    import time
+
+    from hrm_opt.apps.batch.executors import make_executor
+
+    options = options or BatchOptions()
+    own_store = not isinstance(db, ResultStore)
+    if own_store:
+        # refuse a bad file, and learn what is stored, before connecting to a cluster
+        if check_store(db):
+            with ResultStore(db, readonly=True) as ro:
+                stored = ro.statuses()
+        else:
+            stored = {}
+    else:
+        stored = db.statuses()
+    redo = {"error"} if options.retry_errors else set()
+    pending = [r for r in runs if r.id not in stored or stored[r.id] in redo]
+    report = BatchReport(total=len(runs), skipped=len(runs) - len(pending))
+    own_executor = executor is None and bool(pending)
+    if own_executor:
+        executor = make_executor(options.dask, options.workers, options.timeout_s)
+    if executor is not None:
+        report.executor, report.workers = executor.name, executor.workers
+    try:
+        store = ResultStore(db) if own_store else db
+        try:
+            if on_start is not None:
+                on_start(len(pending), report.skipped)
+            by_id = {r.id: r for r in pending}
+            t0 = time.perf_counter()
+            if pending:
+                stream = executor.run([r.to_worker() for r in pending])
+                try:
+                    for outcome in stream:
+                        rec = _record(by_id[outcome["run_id"]], outcome)
+                        if store.add(rec, replace_error=options.retry_errors):
+                            report.stored += 1
+                        stored[rec.id] = rec.status
+                        if progress is not None:
+                            progress(rec)
+                finally:
+                    stream.close()
+            report.elapsed_s = time.perf_counter() - t0
+        finally:
+            if own_store:
+                store.close()
+    finally:
+        if own_executor:
+            executor.close()
+    for r in runs:
+        s = stored.get(r.id)
+        if s is not None:
+            report.statuses[s] = report.statuses.get(s, 0) + 1
+    return report
