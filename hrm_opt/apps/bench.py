@@ -186,7 +186,7 @@ def bench_clearance(repeats: int) -> list[Measurement]:
 
 
 def bench_methods(repeats: int) -> list[Measurement]:
-    from hrm_opt.certify.certifier import certify_path
+    from hrm_opt.methods.base import certify_path
     from hrm_opt.methods.traverse.geometric import solve_geometric
     from hrm_opt.methods.traverse.nlp import NlpOptions, solve_nlp
     from hrm_opt.methods.traverse.sqp import SqpOptions, solve_sqp
@@ -276,7 +276,7 @@ def bench_scan(repeats: int) -> list[Measurement]:
         for k in range(len(path)):
             r = solver.solve(path.positions[k], path.axes[k], q)
             ts.append(r.time_s)
-            q = r.q if r.converged else q
+            q = r.q if r.success else q
         out.append(_stats("scan", f"{method} IK per scan point, blade_scan_vertical", ts))
     return out
 

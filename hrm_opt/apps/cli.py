@@ -168,8 +168,9 @@ def _cmd_solve(args) -> int:
     )
     print(f"solve time   {result.solve_time_s * 1000:.1f} ms  ({times})")
     if timed is not None:
-        print(f"timing       {timed.message if timed.ok else 'failed: ' + timed.message}")
-        if timed.ok:
+        state = timed.message if timed.success else f"{timed.status}: {timed.message}"
+        print(f"timing       {state}")
+        if timed.success:
             peaks = ", ".join(f"{k} {v:.3f}" for k, v in timed.utilisation.items())
             print(f"peak use     {peaks}")
             if args.csv:
