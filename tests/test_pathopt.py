@@ -7,7 +7,7 @@ import pytest
 
 from hrm_opt.geometry.tracking import discretize
 from hrm_opt.methods.reference import reference_curve
-from hrm_opt.methods.traverse.geometric import CornerChecker
+from hrm_opt.constraints.corner_clearance import SceneClearance
 from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem
 from hrm_opt.problem.problem import load_problem
 
@@ -96,17 +96,25 @@ def test_soft_minimum_rows_bound_their_pieces(po_x):
 
 
 def test_geometric_and_optimisers_share_the_clearance(po_x):
-    """The geometric rule's corner test is the minimum of the optimisers' pieces."""
+    """The geometric rule's corner test is the minimum of the optimisers' pieces, and
+    both equal the obstacles' exact numpy signed distances at the same samples."""
     problem, po, x, p = po_x
     path = po.path_from_x(x)
     nodes = np.vstack([path.nodes[0] - po.L * problem.heading, path.nodes])
-    checker = CornerChecker(problem.scene, po.L, po.d_w, envelope_samples=9, link_samples=7)
+    checker = SceneClearance(problem.scene, po.L, po.d_w, envelope_samples=9, link_samples=7)
     v = np.asarray(po.pieces_fn(x, p)).ravel()
-    for gi, grp in enumerate(po.groups):
-        if grp.name != "clearance" or grp.corner == po.n_corners - 1:
-            continue
-        c, j = grp.corner, grp.obstacle
-        pts, rho = checker.samples(nodes[c], nodes[c + 1], nodes[c + 2])
-        sd = problem.scene.obstacles[j].signed_distance(pts) - po.d_w - rho
-        pieces = v[po.piece_group == gi] + po.options.margin
-        np.testing.assert_allclose(np.sort(pieces), np.sort(sd), atol=1e-9)
+    checked = 0
+    for c in range(po.prefix, po.n_corners - 1):
+        per_obstacle = []
+        for gi, grp in enumerate(po.groups):
+            if grp.name != "clearance" or grp.corner != c:
+                continue
+            pieces = v[po.piece_group == gi] + po.options.margin
+            Q, rho = checker.mid.sample(nodes[c], nodes[c + 1], nodes[c + 2])
+            exact = problem.scene.obstacles[grp.obstacle].signed_distance(Q) - po.d_w - rho[0]
+            np.testing.assert_allclose(np.sort(pieces), np.sort(exact), atol=1e-9)
+            per_obstacle.append(pieces.min())
+        got = checker.corner(nodes[c], nodes[c + 1], nodes[c + 2])
+        assert got.value == pytest.approx(min(per_obstacle), abs=1e-12)
+        checked += 1
+    assert checked >= 3

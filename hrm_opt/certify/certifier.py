@@ -375,9 +375,7 @@ def certify_scan(problem, qs, *, max_step: float = 0.01, margin: float = 0.0) ->
     targets = np.asarray(task.path.positions, dtype=float)
     axes = np.asarray(task.path.axes, dtype=float)
     if len(qs) != len(targets):
-        raise BadInputError(
-            f"{len(qs)} configurations for {len(targets)} scan points", field="qs"
-        )
+        raise BadInputError(f"{len(qs)} configurations for {len(targets)} scan points", field="qs")
     ok = np.all(np.isfinite(qs), axis=1)
     # dense replay: from the initial configuration through every solved point
     chain = [np.asarray(task.initial, dtype=float)]

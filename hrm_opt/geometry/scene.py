@@ -11,6 +11,7 @@ at the centre or axis of a shape and never changes the value by more than ``eps`
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -21,7 +22,9 @@ import coal
 import numpy as np
 
 from hrm_opt._linalg import cross3
+from hrm_opt.constants import FINEST_SURFACE_COVER
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.geometry.surface import SurfaceHierarchy
 
 __all__ = [
     "Obstacle",
@@ -144,6 +147,21 @@ class Obstacle:
     def describe(self) -> dict:
         """A JSON-ready description."""
         return {"name": self.name, "type": self.kind, "position": self.position.tolist()}
+
+    @cached_property
+    def content_key(self) -> str:
+        """SHA-256 of the shape and its pose (not the name): equal for equal geometry, so
+        functions built for one obstacle serve every obstacle like it."""
+        import hashlib
+
+        h = hashlib.sha256(self.kind.encode())
+        for f in dataclasses.fields(self):
+            if f.name == "name" or f.name == "source":
+                continue
+            value = getattr(self, f.name)
+            h.update(f.name.encode())
+            h.update(np.ascontiguousarray(np.asarray(value, dtype=float)).tobytes())
+        return h.hexdigest()
 
 
 def _as_vec(x, name: str) -> np.ndarray:
@@ -458,6 +476,12 @@ class Mesh(Obstacle):
 
     def _size(self):
         return float(np.ptp(self.vertices, axis=0).max()) / 2
+
+    @cached_property
+    def surface(self) -> SurfaceHierarchy:
+        """The surface refined down to :data:`~hrm_opt.constants.FINEST_SURFACE_COVER`
+        (world coordinates; built once), for clearances evaluated at surface points."""
+        return SurfaceHierarchy(*self.triangles(), finest_cover=FINEST_SURFACE_COVER)
 
     def _local_triangles(self, resolution):
         return self.vertices, self.faces

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from hrm_opt.exceptions import UnsupportedModelError
-import pinocchio as pin
 
 __all__ = ["POEKinematics", "CasadiKinematics", "skew"]
 

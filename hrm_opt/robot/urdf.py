@@ -103,13 +103,17 @@ class HRMSpec:
 
     def __post_init__(self) -> None:
         if int(self.n_joints) != self.n_joints or self.n_joints < 1:
-            raise BadInputError(f"must be a positive integer, got {self.n_joints!r}", field="n_joints")
+            raise BadInputError(
+                f"must be a positive integer, got {self.n_joints!r}", field="n_joints"
+            )
         for name in ("link_length", "link_radius", "joint_limit_deg", "joint_velocity"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise BadInputError(f"must be a positive finite number, got {value!r}", field=name)
         if self.joint_limit_deg >= 90.0:
-            raise BadInputError("must be below 90 deg for a universal joint", field="joint_limit_deg")
+            raise BadInputError(
+                "must be below 90 deg for a universal joint", field="joint_limit_deg"
+            )
 
 
 def _f(x: float) -> str:

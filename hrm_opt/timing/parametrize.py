@@ -37,7 +37,6 @@ import numpy as np
 
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.result import Status
-
 from hrm_opt.robot.cable import CableDrive, CableModel
 
 __all__ = [

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from hrm_opt.constraints.corner_clearance import SceneClearance
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
 
@@ -34,18 +35,18 @@ class HeuristicScan:
         )
         self.margin = options.margin
         self.check = options.collision_check and len(problem.scene) > 0
-        self.build_time_s = 0.0
+        t0 = time.perf_counter()
+        self.clearance = SceneClearance(problem.scene, robot.link_length, robot.link_radius)
+        self.build_time_s = time.perf_counter() - t0
         base = robot.base_placement()
         self.heading = np.asarray(base.rotation)[:, 0]
 
     def collides(self, nodes) -> bool:
-        from hrm_opt.geometry.envelope_prisms import path_clearance
-
-        c = path_clearance(
-            nodes, self.robot.link_length, self.robot.link_radius, self.problem.scene,
-            heading=self.heading,
-        )  # fmt: skip
-        return c.distance < self.margin
+        """True when some corner's 3DSE (the straight arm behind the base along the
+        heading included) comes closer than the margin to an obstacle - the constraint
+        layer's 3DSE corner clearance, evaluated as numbers."""
+        c = self.clearance.path(nodes, self.heading, threshold=self.margin)
+        return c.value < self.margin
 
     def solve(self, target, axis, q_prev):
         from hrm_opt.methods.scan.ik import IkResult

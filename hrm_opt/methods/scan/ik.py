@@ -33,6 +33,7 @@ import casadi as ca
 import coal
 import numpy as np
 
+from hrm_opt.constraints.ik_rows import link_points
 from hrm_opt.result import Status
 
 __all__ = ["IkOptions", "IkResult", "IkBase", "link_points"]
@@ -114,20 +115,6 @@ class IkResult:
     def success(self) -> bool:
         """Within tolerance (see :attr:`status`)."""
         return self.status == Status.SUCCESS
-
-
-def link_points(nodes, samples: int):
-    """``(N * (samples - 1) + 1, 3)`` points along a node chain, ends included (numpy or CasADi)."""
-    t = np.linspace(0.0, 1.0, samples)[:-1]
-    rows = []
-    n = nodes.shape[0]
-    for i in range(n - 1):
-        for s in t:
-            rows.append((1 - s) * nodes[i, :] + s * nodes[i + 1, :])
-    rows.append(nodes[n - 1, :])
-    if isinstance(nodes, np.ndarray):
-        return np.vstack(rows)
-    return ca.vertcat(*rows)
 
 
 class IkBase:

@@ -6,16 +6,22 @@ problem and solved for every scan point warm-started from the previous configura
 
 from __future__ import annotations
 
-import math
 import time
 
 import casadi as ca
 import numpy as np
 
+from hrm_opt.constraints.ik_rows import (
+    CameraAxis,
+    JointCone,
+    LinkClearance,
+    PlaneClearance,
+    TipTarget,
+)
 from hrm_opt.methods.registry import register_method
-from hrm_opt.result import Status
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
+from hrm_opt.result import Status
 
 __all__ = ["NlpIk", "solve_nlp_scan"]
 
@@ -27,7 +33,7 @@ class NlpIk(IkBase):
         options = options or IkOptions()
         super().__init__(problem, options, **task)
         t0 = time.perf_counter()
-        q, nodes, pts = self._q, self._nodes, self._pts
+        q, nodes = self._q, self._nodes
         nq = self.robot.nq
         target = ca.SX.sym("p", 3)
         axis = ca.SX.sym("a", 3)
@@ -38,35 +44,28 @@ class NlpIk(IkBase):
         A = ca.SX.sym("act", m * self.n_pts)
         dq = q - q_prev
         f = ca.sum1(ca.DM(self.weights) * dq**2)
-        g, lbg, ubg = [], [], []
-        tip = nodes[-1, :].T
-        g.append(tip - target)
-        lbg += [0.0] * 3
-        ubg += [0.0] * 3
-        if self.orientation:
-            d = (nodes[-1, :] - nodes[-2, :]).T / self.L
-            g.append(ca.dot(d, axis))
-            lbg.append(math.cos(0.5 * options.axis_tolerance))
-            ubg.append(1.5)
-        for j, (ia, ib) in enumerate(self.pairs):
-            g.append(ca.cos(q[ia]) * ca.cos(q[ib]))
-            lbg.append(math.cos(self.limits[j]))
-            ubg.append(1.5)
+        # the rows are the constraint layer's, composed with the CasADi kinematics
+        n_nodes = nodes.shape[0]
         clear = self.r + options.margin
+        rows = [(TipTarget(n_nodes), [nodes, target])]
+        if self.orientation:
+            rows.append((CameraAxis(n_nodes, self.L, options.axis_tolerance), [nodes, axis]))
+        for j, (ia, ib) in enumerate(self.pairs):
+            rows.append((JointCone(self.limits[j]), [q[ia], q[ib]]))
         for j in self.analytic:
             o = self.problem.scene.obstacles[j]
-            for i in range(self.n_pts):
-                g.append(o.signed_distance_casadi(pts[i, :].T))
-                lbg.append(clear)
-                ubg.append(ca.inf)
+            rows.append((LinkClearance(o, n_nodes, options.link_samples, clear), [nodes]))
+        n = self.n_pts
         for k in range(m):
-            for i in range(self.n_pts):
-                b = 3 * (k * self.n_pts + i)
-                row = ca.dot(N[b : b + 3], pts[i, :].T - C[b : b + 3]) - clear
-                a = A[k * self.n_pts + i]
-                g.append(a * row + (1 - a))
-                lbg.append(0.0)
-                ubg.append(ca.inf)
+            sl = slice(3 * k * n, 3 * (k + 1) * n)
+            plane = PlaneClearance(n_nodes, options.link_samples, clear)
+            rows.append((plane, [nodes, C[sl], N[sl], A[k * n : (k + 1) * n]]))
+        g, lbg, ubg = [], [], []
+        for row, args in rows:
+            g.append(row.function(*args))
+            lo, hi = row.bounds()
+            lbg += lo.tolist()
+            ubg += hi.tolist()
         self.lbg, self.ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
         P = ca.vertcat(target, axis, q_prev, C, N, A)
         self.solver = ca.nlpsol(

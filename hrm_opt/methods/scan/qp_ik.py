@@ -15,13 +15,15 @@ import casadi as ca
 import coal
 import numpy as np
 
+from hrm_opt.constraints.ik_rows import JointCone
+from hrm_opt.constraints.numeric import Evaluator
 from hrm_opt.exceptions import BadInputError, SolverError
 from hrm_opt.geometry.scene import rotation_from_axis
 from hrm_opt.methods.qp_settings import solver_settings
 from hrm_opt.methods.registry import register_method
-from hrm_opt.result import Status
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
+from hrm_opt.result import Status
 
 __all__ = ["QpIk", "solve_qp_scan"]
 
@@ -40,8 +42,18 @@ class QpIk(IkBase):
                 f"{', '.join(sorted(qpsolvers.available_solvers))}",
                 field="qp_solver",
             )
-        self.build_time_s = 0.0
+        t0 = time.perf_counter()
         self._capsules = [coal.Capsule(self.r, self.L) for _ in range(self.robot.n_joints)]
+        # the joint cones of the constraint layer, 1e-4 rad inside the limit (the
+        # linearised cone overshoots by O(dq^2)), linearised from their own Jacobian
+        self._cones = []
+        for lim in self.limits:
+            cone = JointCone(float(lim) - 1e-4)
+            qa, qb = cone.symbols
+            both = ca.Function("cone", [qa, qb], [cone.function(qa, qb),
+                                                   cone.jacobian_function()(qa, qb)])  # fmt: skip
+            self._cones.append((Evaluator(both), float(cone.bounds()[0][0])))
+        self.build_time_s = time.perf_counter() - t0
 
     def _distances(self, nodes):
         """Per (link, obstacle) near pair: distance, unit normal, witness point, link, t."""
@@ -121,14 +133,12 @@ class QpIk(IkBase):
             P = A.T @ A + mu * np.diag(self.weights)
             c = -A.T @ b
             G, h = [], []
-            for j, (ia, ib) in enumerate(self.pairs):
-                # 1e-4 rad inside the limit: the linearised cone overshoots by O(dq^2)
-                val = math.cos(q[ia]) * math.cos(q[ib]) - math.cos(self.limits[j] - 1e-4)
+            for (ev, lo), (ia, ib) in zip(self._cones, self.pairs, strict=True):
+                value, jac = ev(q[ia], q[ib])
                 grad = np.zeros(nq)
-                grad[ia] = -math.sin(q[ia]) * math.cos(q[ib])
-                grad[ib] = -math.cos(q[ia]) * math.sin(q[ib])
+                grad[ia], grad[ib] = jac.reshape(-1)
                 G.append(-grad)
-                h.append(val)
+                h.append(float(value[0]) - lo)
             for d, n, i, t in self._distances(nodes):
                 Jw = (1 - t) * J[i] + t * J[i + 1]
                 G.append(-(n @ Jw))

@@ -182,13 +182,19 @@ class SerpentineOptions:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.tolerance) and self.tolerance > 0.0):
-            raise BadInputError(f"must be a positive finite float, got {self.tolerance}", field="tolerance")
+            raise BadInputError(
+                f"must be a positive finite float, got {self.tolerance}", field="tolerance"
+            )
         if isinstance(self.max_iterations, bool) or int(self.max_iterations) != self.max_iterations:
-            raise BadInputError(f"must be an integer, got {self.max_iterations!r}", field="max_iterations")
+            raise BadInputError(
+                f"must be an integer, got {self.max_iterations!r}", field="max_iterations"
+            )
         if self.max_iterations < 1:
             raise BadInputError(f"must be >= 1, got {self.max_iterations}", field="max_iterations")
         if isinstance(self.stall_window, bool) or int(self.stall_window) != self.stall_window:
-            raise BadInputError(f"must be an integer, got {self.stall_window!r}", field="stall_window")
+            raise BadInputError(
+                f"must be an integer, got {self.stall_window!r}", field="stall_window"
+            )
         if self.stall_window < 0:
             raise BadInputError(f"must be >= 0, got {self.stall_window}", field="stall_window")
         if not (math.isfinite(self.stall_ratio) and 0.0 < self.stall_ratio <= 1.0):
@@ -380,7 +386,9 @@ def _check_link_length(link_length) -> float:
     except (TypeError, ValueError):
         raise BadInputError(f"must be a float, got {link_length!r}", field="link_length") from None
     if not (math.isfinite(L) and L > 0.0):
-        raise BadInputError(f"must be positive and finite, got {link_length!r}", field="link_length")
+        raise BadInputError(
+            f"must be positive and finite, got {link_length!r}", field="link_length"
+        )
     return L
 
 
@@ -389,7 +397,9 @@ def _check_limits(limits, n: int) -> np.ndarray:
     if lim.ndim == 0:
         lim = np.full(n, float(lim))
     if lim.shape != (n,):
-        raise BadInputError(f"must be a float or have shape ({n},), got shape {lim.shape}", field="limits")
+        raise BadInputError(
+            f"must be a float or have shape ({n},), got shape {lim.shape}", field="limits"
+        )
     if not np.isfinite(lim).all() or (lim < 0.0).any():
         raise BadInputError("must be finite and non-negative [rad]", field="limits")
     return np.minimum(lim, math.pi)
@@ -975,7 +985,9 @@ def serpentine_ik_batch(
     if P0.ndim == 2:
         P0 = np.broadcast_to(P0, (B, *P0.shape))
     if P0.ndim != 3 or P0.shape[0] != B or P0.shape[2] != 3 or P0.shape[1] < 2:
-        raise BadInputError(f"must have shape (N+1, 3) or ({B}, N+1, 3), got {P0.shape}", field="nodes0")
+        raise BadInputError(
+            f"must have shape (N+1, 3) or ({B}, N+1, 3), got {P0.shape}", field="nodes0"
+        )
     _check_chain(P0, L)
     N = P0.shape[1] - 1
     lim = _check_limits(limits, N)
@@ -988,7 +1000,9 @@ def serpentine_ik_batch(
         if D.shape == (3,):
             D = np.broadcast_to(D, (B, 3))
         if D.shape != (B, 3) or not np.isfinite(D).all():
-            raise BadInputError(f"must have shape (3,) or ({B}, 3) and be finite", field="tip_direction")
+            raise BadInputError(
+                f"must have shape (3,) or ({B}, 3) and be finite", field="tip_direction"
+            )
         nrm = np.linalg.norm(D, axis=1, keepdims=True)
         if (nrm < 1e-12).any():
             raise BadInputError("must be non-zero", field="tip_direction")

@@ -2,7 +2,7 @@
 
 The reference is planned without inflation and discretised (eq. (12)). Corner by
 corner, the 3DSE of the nodes ``(T_{c-1}, T_c, T_{c+1})`` is tested against the obstacles
-(see :class:`CornerChecker`). When it
+(see :func:`get_checker`). When it
 collides, ``T_c`` is rotated about ``T_{c-1}`` (rotation radius ``L_D``) by ``theta``,
 growing in steps of ``delta_theta`` up to ``max_rotations`` steps, and ``T_{c+1}`` is put on
 the segment ``T'_c T_{c+q}`` at distance ``L_D`` (eq. (14), ``q`` grown while that does not
@@ -25,10 +25,12 @@ Deviations from the printed pseudo-code, all in the direction of its evident int
   that one stays clear too, and the bend limit is checked at ``T_{c-1}``, ``T_c``, ``T_{c+1}``;
 * when ``T_c`` cannot move (``T_0``, or the straight entry on the base line) the next node
   ``T_{c+1}`` is rotated about ``T_c`` instead;
-* the collision test is the 3DSE-obstacle clearance shared with the optimisers
-  (:class:`CornerChecker`): the obstacles' exact signed distances at boundary samples of
-  the swept region, made conservative by half the sample gap; it accounts for the link
-  radius exactly as the links' capsules do.
+* the collision test is the 3DSE corner clearance of the constraint layer, the very
+  functions the optimisers use, evaluated as numbers
+  (:class:`~hrm_opt.constraints.corner_clearance.SceneClearance`): analytic obstacles'
+  smooth signed distances at boundary samples of the swept region, made conservative
+  by half the sample gap; meshes by the smooth form of the 3DSE over their refined
+  surface. It accounts for the link radius exactly as the links' capsules do.
 
 Geometric and fast, as the paper claims: no optimisation, only envelope tests.
 """
@@ -41,9 +43,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrm_opt.geometry.envelope import envelope_points, segment_points
-from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
+from hrm_opt.constants import GEOMETRIC_MARGIN
+from hrm_opt.constraints.corner_clearance import SceneClearance
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
@@ -51,7 +54,7 @@ from hrm_opt.methods.registry import register_method
 from hrm_opt.result import Status
 from hrm_opt.robot.model import rotation_about
 
-__all__ = ["GeometricOptions", "solve_geometric", "CornerChecker", "update_nodes"]
+__all__ = ["GeometricOptions", "solve_geometric", "update_nodes"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +85,7 @@ class GeometricOptions:
     delta_theta_deg: float = 2.0
     max_rotations: int = 30
     lookahead: int = 3
-    margin: float = 0.002
+    margin: float = GEOMETRIC_MARGIN
     max_updates: int = 200
     slack_links: int = 1
     lookahead_search: int = 3
@@ -92,77 +95,6 @@ class GeometricOptions:
             raise BadInputError("must be in (0, 30]", field="delta_theta_deg")
         if self.lookahead < 1 or self.max_rotations < 1:
             raise BadInputError("lookahead and max_rotations must be >= 1", field="lookahead")
-
-
-class CornerChecker:
-    """Clearance of a corner's 3DSE against a scene - the same definition the optimisers use.
-
-    The 3DSE of a corner is the region its sliding link sweeps (capsules of radius
-    ``d_w`` around the centreline region bounded by the envelope ``E`` and the two link
-    positions). Its clearance from an obstacle is taken, as in :mod:`hrm_opt.methods.traverse.path_problem`, at
-    boundary samples ``x`` of the centreline region (:func:`~hrm_opt.geometry.envelope.envelope_points`
-    and the straight link), ``min_x sd(x) - d_w - rho``, with the obstacle's exact signed
-    distance and ``rho`` half the largest gap between neighbouring samples (the signed
-    distance is 1-Lipschitz, so the result is a lower bound on the true clearance).
-
-    Parameters
-    ----------
-    scene : Scene
-    link_length, link_radius : float
-        ``L_D`` and ``d_w`` [m].
-    envelope_samples, link_samples : int
-        Samples of the envelope and of the link.
-    """
-
-    def __init__(
-        self,
-        scene,
-        link_length: float,
-        link_radius: float,
-        envelope_samples: int = 31,
-        link_samples: int = 25,
-    ):
-        self.L = float(link_length)
-        self.r = float(link_radius)
-        self.scene = scene
-        self.fr_env = np.linspace(0.0, 1.0, envelope_samples)
-        self.fr_link = np.linspace(0.0, 1.0, link_samples)
-        self.calls = 0
-
-    def samples(self, t_prev, t_corner, t_next) -> tuple[np.ndarray, float]:
-        """Boundary samples ``(K, 3)`` of the corner's centreline region and ``rho`` [m]."""
-        env = envelope_points(t_prev, t_corner, t_next, self.L, self.fr_env)
-        link = segment_points(t_prev, t_corner, self.fr_link)
-        gaps = max(
-            float(np.linalg.norm(np.diff(env, axis=0), axis=1).max()),
-            float(np.linalg.norm(np.diff(link, axis=0), axis=1).max()),
-        )
-        return np.vstack([env, link]), 0.5 * gaps
-
-    def clearance(
-        self, t_prev, t_corner, t_next, last: bool = False
-    ) -> tuple[float, np.ndarray | None, int]:
-        """Clearance of the corner's 3DSE from the nearest obstacle [m].
-
-        ``last``: the corner is the path's last, so its outgoing link (which no later
-        corner covers) is sampled too.
-
-        Returns ``(clearance, closest sample point or None, obstacle index or -1)``.
-        """
-        self.calls += 1
-        pts, rho = self.samples(t_prev, t_corner, t_next)
-        if last:
-            pts = np.vstack([pts, segment_points(t_corner, t_next, self.fr_link)])
-        reach = self.r + 0.1
-        near = self.scene.nearby_aabb(pts.min(axis=0), pts.max(axis=0), reach)
-        best = (math.inf, None, -1)
-        for j in near:
-            sd = self.scene.obstacles[j].signed_distance(pts)
-            k = int(np.argmin(sd))
-            value = float(sd[k]) - self.r - rho
-            if value < best[0]:
-                best = (value, pts[k], int(j))
-        return best
 
 
 def _corner_nodes(nodes, c, virtual):
@@ -187,7 +119,7 @@ def _retail(head, tail_targets, L, goal):
 
 def update_nodes(
     path: NodePath,
-    checker: CornerChecker,
+    checker: SceneClearance,
     heading,
     max_bend: float,
     goal,
@@ -200,7 +132,8 @@ def update_nodes(
     ----------
     path : NodePath
         Initial nodes ``T_0 .. T_k`` (``T_0`` fixed).
-    checker : CornerChecker
+    checker : SceneClearance
+        The 3DSE corner clearance against the scene (the constraint layer's, as numbers).
     heading : (3,) array
         Base heading; the virtual node behind ``T_0`` is ``T_0 - L h``.
     max_bend : float
@@ -231,7 +164,10 @@ def update_nodes(
     def clear_at(nodes, cc):
         if cc < 0 or cc >= len(nodes) - 1:
             return math.inf, None, -1
-        return checker.clearance(*_corner_nodes(nodes, cc, virtual), last=cc == len(nodes) - 2)
+        v = checker.corner(
+            *_corner_nodes(nodes, cc, virtual), last=cc == len(nodes) - 2, threshold=margin
+        )
+        return v.value, v.point, v.obstacle
 
     def bends_ok(nodes, lo, hi):
         full = np.vstack([virtual, nodes])
@@ -287,7 +223,10 @@ def update_nodes(
                 # the corner behind the moved node depends on the rotation only: test it once
                 if moving - 1 >= 0 and moving - 1 < c:
                     prev = virtual if moving - 1 == 0 else nodes[moving - 2]
-                    if checker.clearance(prev, nodes[moving - 1], new_m)[0] < margin:
+                    if (
+                        checker.corner(prev, nodes[moving - 1], new_m, threshold=margin).value
+                        < margin
+                    ):
                         continue
                 # eq. (14): T_{m+1} on T'_m T_{m+q}; q grows until the candidate is clear,
                 # and the target may be shifted with T_m (the reference may graze)
@@ -341,13 +280,10 @@ def update_nodes(
     return cur, {"clear": True, "message": "", "updates": updates, "checks": checker.calls}
 
 
-_CHECKERS: dict = {}
-
-
-def get_checker(problem) -> CornerChecker:
-    """A :class:`CornerChecker` for the problem's scene and robot."""
+def get_checker(problem) -> SceneClearance:
+    """The 3DSE corner clearance of the problem's scene and robot, as numbers."""
     robot = problem.robot
-    return CornerChecker(problem.scene, robot.link_length, robot.link_radius)
+    return SceneClearance(problem.scene, robot.link_length, robot.link_radius)
 
 
 def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:

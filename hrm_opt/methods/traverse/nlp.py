@@ -18,8 +18,8 @@ from dataclasses import asdict, dataclass
 import casadi as ca
 import numpy as np
 
-from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.registry import register_method

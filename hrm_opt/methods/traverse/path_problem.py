@@ -2,22 +2,21 @@
 
 Decision variables are the free path nodes ``T_{p+1} .. T_k`` (the first ``p`` nodes lie
 on the base's line of travel, ``T_i = T_0 + i L_D h``, because only the last ``N`` links
-may leave it) and the fraction ``f`` of the last link at which the tip stops. The
-constraints, each written once as a CasADi expression and used by both formulations
-(the NLP hands them to IPOPT, the SQP linearises the very same functions):
+may leave it) and the fraction ``f`` of the last link at which the tip stops. The rows
+are the constraint layer's objects (:mod:`hrm_opt.constraints`), each defined once in
+CasADi and called here on the decision variables; the NLP hands them to IPOPT, the SQP
+linearises the very same functions:
 
-* **link length** ``|T_i - T_{i-1}|^2 - L^2 = 0`` for every link;
-* **bend** ``(T_i - T_{i-1}) . (T_{i+1} - T_i) - L^2 cos(theta_max) >= 0`` at every node,
-  including the first free one (against the heading);
-* **3DSE clearance** - one row for every corner and every *nearby* obstacle,
-  ``softmin_x sd_j(x) - d_w - rho - m >= 0`` over the boundary samples ``x`` of the
-  corner's swept region (:mod:`hrm_opt.geometry.envelope`: the envelope ``E`` and the straight link
-  positions; the soft minimum is a smooth lower bound of the minimum),
-  where ``sd_j`` is the obstacle's exact smooth signed distance (CasADi) for analytic
-  shapes and, for meshes, the distance to the tangent plane at coal's closest point,
-  refreshed between outer iterations; ``rho`` bounds the gap between neighbouring samples
-  (so the constraint is conservative), ``m`` is the margin;
-* **goal** ``|T_{k-1} + f (T_k - T_{k-1}) - g|^2 <= tol^2``.
+* **link length** (:class:`~hrm_opt.constraints.path_rows.LinkLength`) for every link;
+* **bend** (:class:`~hrm_opt.constraints.path_rows.Bend`) at every node, including the
+  first free one (against the heading);
+* **3DSE clearance** (:mod:`hrm_opt.constraints.corner_clearance`) - one row for every
+  corner and every *nearby* obstacle: for analytic shapes the soft minimum of the
+  sampled-boundary pieces ``sd_j(x_k) - d_w - m - rho``; for meshes the soft minimum of
+  the smooth-form pieces ``g(T, p_j) - c_j - m`` at the surface's critical points
+  ``p_j`` (cover radius ``c_j``), which are parameters refreshed between outer
+  iterations; ``m`` is the margin;
+* **goal** (:class:`~hrm_opt.constraints.path_rows.GoalReach`).
 
 Objective: ``w_length L f`` (the path length is ``(k - 1 + f) L``) plus
 ``w_smooth sum |delta_{i+1} - delta_i|^2`` (change of deflection,
@@ -39,24 +38,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hrm_opt.constants import BROAD_PHASE_REACH, CLEARANCE_MARGIN
+from hrm_opt.constraints.corner_clearance import corner_clearance, softmin, surface_clearance
+from hrm_opt.constraints.path_rows import Bend, GoalReach, LinkLength
 from hrm_opt.exceptions import BadInputError
-
-from hrm_opt.geometry.envelope import corner_rear_range, envelope_points, segment_points
 from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.result import Status
 
 __all__ = ["PathOptOptions", "PathOptProblem", "RowGroup", "plan_from_solution"]
-
-
-def _softmin(v, sharpness: float):
-    """Smooth lower bound of ``min(v)``: ``-log(sum(exp(-s v))) / s`` (never above the min).
-
-    Shifted by the hard minimum for numerical stability; the shift cancels exactly in
-    value and derivative. The bias is at most ``log(len(v)) / s``.
-    """
-    m = ca.mmin(v)
-    return m - ca.log(ca.sum1(ca.exp(-sharpness * (v - m)))) / sharpness
 
 
 @dataclass(frozen=True)
@@ -95,9 +85,15 @@ class PathOptOptions:
     time_limit : float
         Wall-clock limit of the inner solver per solve [s]; reaching it ends the solve
         with status ``failed``, never a hang. Default 30.
+    mesh_points : int
+        Surface points per corner in its clearance row against the meshes (the most
+        critical ones of any mesh, chosen at every refresh). Default 16.
+    mesh_band : float
+        Surface points whose smooth-form clearance exceeds the margin by more than this
+        at a refresh get no row until the next refresh [m]. Default 0.02.
     """
 
-    margin: float = 0.003
+    margin: float = CLEARANCE_MARGIN
     w_length: float = 1.0
     w_smooth: float = 0.05
     w_bend: float = 0.01
@@ -105,11 +101,13 @@ class PathOptOptions:
     goal_tolerance: float | None = None
     envelope_samples: int = 31
     link_samples: int = 25
-    near_distance: float = 0.12
+    near_distance: float = BROAD_PHASE_REACH
     outer_iterations: int = 4
     max_iterations: int = 200
     softmin_sharpness: float = 3000.0
     time_limit: float = 30.0
+    mesh_points: int = 16
+    mesh_band: float = 0.02
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.margin) and self.margin >= 0):
@@ -197,91 +195,58 @@ class PathOptProblem:
         self.n_corners = n_corners
         self.mesh_ids = [j for j, o in enumerate(self.scene.obstacles) if not o.analytic]
         margin = opts.margin + self.d_w
-
-        # --- per-corner templates (SX), built once and called for every corner ----------
-        tp, tc, tn = (ca.SX.sym(n, 3) for n in ("tp", "tc", "tn"))
-        fs, rho_s = ca.SX.sym("f"), ca.SX.sym("rho")
-        fr_env = np.linspace(0.0, 1.0, opts.envelope_samples)
-        fr_link = np.linspace(0.0, 1.0, opts.link_samples)
-        pts_mid = envelope_points(tp, tc, tn, L, fr_env) + segment_points(tp, tc, fr_link)
-        u_in, u_out = (tc - tp) / L, (tn - tc) / L
-        a_min = corner_rear_range(ca.dot(u_in, u_out), L, fs * L)
-        pts_last = (
-            envelope_points(tp, tc, tn, L, fr_env, a_min)
-            + segment_points(tp, tc, fr_link)
-            + segment_points(tc, tc + fs * (tn - tc), fr_link)
-        )
-        self.samples_per_corner = [
-            len(pts_last) if c == n_corners - 1 else len(pts_mid) for c in range(n_corners)
-        ]
-        sharp = opts.softmin_sharpness
-
-        def templates(points, extra):
-            """(points fn, {obstacle j: per-sample clearance fn}, mesh fn, soft minimum fn).
-
-            The per-sample clearances ``sd_j(x_k) - d_w - m - rho`` are the constraint's
-            pieces; the row is their soft minimum (NLP), the SQP linearises the pieces.
-            """
-            args = [tp, tc, tn, *extra]
-            pts_fn = ca.Function("points", args, [ca.horzcat(*points).T])
-            K = len(points)
-            Q = ca.SX.sym("q", K, 3)
-            clear = {}
-            for j, obs in enumerate(self.scene.obstacles):
-                if obs.analytic:
-                    sd = ca.vertcat(*[obs.signed_distance_casadi(Q[i, :].T) for i in range(K)])
-                    clear[j] = ca.Function(f"clear_{j}_{K}", [Q, rho_s], [sd - margin - rho_s])
-            planes = ca.SX.sym("planes", K, 4)
-            sd = ca.sum2(Q * planes[:, :3]) - planes[:, 3]
-            mesh = ca.Function(f"clear_mesh_{K}", [Q, planes, rho_s], [sd - margin - rho_s])
-            v = ca.SX.sym("v", K)
-            soft = ca.Function(f"softmin_{K}", [v], [_softmin(v, sharp)])
-            # numeric twins for the SQP: points with their Jacobian w.r.t. the corner's
-            # inputs, and per-point clearance values with their gradients w.r.t. the point
-            P = ca.horzcat(*points).T
-            inputs = ca.vertcat(*args)
-            pts_jac = ca.Function(
-                f"points_jac_{K}", args, [P, ca.jacobian(ca.vec(P), inputs)]
-            ).expand()
-            clear_grad = {}
-            for j, fn in clear.items():
-                vals = fn(Q, rho_s)
-                grads = ca.horzcat(*[ca.gradient(vals[i], Q[i, :].T) for i in range(K)]).T
-                clear_grad[j] = ca.Function(
-                    f"clear_grad_{j}_{K}", [Q, rho_s], [vals, grads]
-                ).expand()
-            return pts_fn, clear, mesh, soft, pts_jac, clear_grad
-
-        mid_t = templates(pts_mid, [])
-        last_t = templates(pts_last, [fs])
-        self._templates = {"mid": mid_t, "last": last_t}
         self._margin_total = margin
 
-        # parameters: reference nodes (deviation), rho per corner, mesh planes
-        self._plane_offsets = {}
-        n_plane = 0
-        for slot in range(len(self.mesh_ids)):
+        # --- the constraint layer's objects, built once per robot and settings ----------
+        kw = {
+            "envelope_samples": opts.envelope_samples,
+            "link_samples": opts.link_samples,
+            "sharpness": opts.softmin_sharpness,
+            "max_points": opts.mesh_points,
+        }
+        self.corner_mid = corner_clearance(L, self.d_w, **kw)
+        self.corner_last = corner_clearance(L, self.d_w, last=True, **kw)
+        self.samples_per_corner = [
+            (self.corner_last if c == n_corners - 1 else self.corner_mid).K
+            for c in range(n_corners)
+        ]
+        Kp = opts.mesh_points
+        sharp = opts.softmin_sharpness
+        v = ca.SX.sym("v", Kp)
+        self._mesh_softmin = ca.Function(f"softmin_{Kp}", [v], [softmin(v, sharp)])
+        link_row = LinkLength(L).function
+        bend_row = Bend(L, self.cos_max).function
+        goal_row = GoalReach(L, self.goal_tol).function
+
+        # parameters: reference nodes (deviation), rho per corner, mesh surface points
+        # each corner has Kp surface-point slots shared by all meshes (the most critical
+        # points of any of them; _point_source says which mesh a slot's point is on)
+        self._point_offsets = {}
+        self._point_source = {}
+        n_point = 0
+        if self.mesh_ids:
             for c in range(self.prefix, n_corners):
-                self._plane_offsets[(slot, c)] = n_plane
-                n_plane += 4 * self.samples_per_corner[c]
+                self._point_offsets[c] = n_point
+                self._point_source[c] = np.full(Kp, -1)
+                n_point += 5 * Kp  # points (3 Kp, column-major), covers, activity
         n_ref = 3 * self.n_free
-        self.n_p = n_ref + n_corners + max(1, n_plane)
+        self.n_p = n_ref + n_corners + max(1, n_point)
         P = ca.MX.sym("p", self.n_p)
         self.P = P
         self._ref_slice = slice(0, n_ref)
         self._rho_slice = slice(n_ref, n_ref + n_corners)
-        self._plane_slice = slice(n_ref + n_corners, self.n_p)
+        self._point_slice = slice(n_ref + n_corners, self.n_p)
         ref = P[self._ref_slice]
         rho = P[self._rho_slice]
-        plane = P[self._plane_slice]
+        point_par = P[self._point_slice]
 
         corner_pts = []
         for c in range(n_corners):
             args = [nodes[c], nodes[c + 1], nodes[c + 2]]
             if c == n_corners - 1:
-                corner_pts.append(last_t[0](*args, f))
+                corner_pts.append(self.corner_last.points(*args, f))
             else:
-                corner_pts.append(mid_t[0](*args))
+                corner_pts.append(self.corner_mid.points(*args))
         all_pts = ca.vertcat(*corner_pts)
         self.points_fn = ca.Function("points", [X], [all_pts])
         self._corner_offsets = np.cumsum([0] + self.samples_per_corner)
@@ -299,36 +264,39 @@ class PathOptProblem:
         # link lengths (free links: from node prefix to k)
         link_exprs, link_labels = [], []
         for i in range(self.prefix + 1, k + 1):
-            d = nodes[i + 1] - nodes[i]
-            link_exprs.append(ca.dot(d, d) / L**2 - 1.0)
+            link_exprs.append(link_row(nodes[i], nodes[i + 1]))
             link_labels.append(f"link {i} length")
         add("link", link_exprs, True, link_labels)
         # bends at T_prefix .. T_{k-1} (node index +1 for the virtual node)
         bend_exprs, bend_labels = [], []
         for c in range(self.prefix, k):
-            d1 = nodes[c + 1] - nodes[c]
-            d2 = nodes[c + 2] - nodes[c + 1]
-            bend_exprs.append(ca.dot(d1, d2) / L**2 - self.cos_max)
+            bend_exprs.append(bend_row(nodes[c], nodes[c + 1], nodes[c + 2]))
             bend_labels.append(f"bend at T_{c}")
         add("bend", bend_exprs, False, bend_labels)
         # goal
-        tip = nodes[k] + f * (nodes[k + 1] - nodes[k])
-        e = tip - ca.DM(self.goal)
-        add("goal", [(self.goal_tol**2 - ca.dot(e, e)) / L**2], False, ["goal reach"])
+        add("goal", [goal_row(nodes[k], nodes[k + 1], f, ca.DM(self.goal))], False, ["goal reach"])
         # clearance: one row per (corner, obstacle) = soft minimum of its sample pieces
         pieces, self.piece_group = [], []
         for c in range(self.prefix, n_corners):  # corners before have no free node
-            t = last_t if c == n_corners - 1 else mid_t
+            cc = self.corner_last if c == n_corners - 1 else self.corner_mid
             Qc = corner_pts[c]
             for j, obs in enumerate(self.scene.obstacles):
-                if obs.analytic:
-                    vec = t[1][j](Qc, rho[c])
-                else:
-                    off = self._plane_offsets[(self.mesh_ids.index(j), c)]
-                    K = self.samples_per_corner[c]
-                    planes = ca.reshape(plane[off : off + 4 * K], K, 4)
-                    vec = t[2](Qc, planes, rho[c])
-                add("clearance", [t[3](vec)], False, [f"3DSE at T_{c} vs {obs.name}"], c, j)
+                if not obs.analytic:
+                    continue
+                vec = cc.pieces(obs)(Qc, rho[c], ca.DM(margin))
+                add("clearance", [cc.softmin(vec)], False, [f"3DSE at T_{c} vs {obs.name}"], c, j)
+                pieces.append(vec)
+                self.piece_group += [len(groups) - 1] * int(vec.shape[0])
+            if self.mesh_ids:  # the smooth form at the surfaces' critical points
+                off = self._point_offsets[c]
+                blk = point_par[off : off + 5 * Kp]
+                pts = ca.reshape(blk[: 3 * Kp], 3, Kp)
+                cov, act = blk[3 * Kp : 4 * Kp], blk[4 * Kp :]
+                tri = [nodes[c], nodes[c + 1], nodes[c + 2]]
+                vec = cc.point_pieces(Kp)(*tri, pts, cov, act, ca.DM(opts.margin))
+                names = ", ".join(self.scene.obstacles[j].name for j in self.mesh_ids)
+                add("clearance", [self._mesh_softmin(vec)], False,
+                    [f"3DSE at T_{c} vs the surface of {names}"], c, -1)  # fmt: skip
                 pieces.append(vec)
                 self.piece_group += [len(groups) - 1] * int(vec.shape[0])
         self.piece_group = np.array(self.piece_group, dtype=int)
@@ -336,10 +304,7 @@ class PathOptProblem:
         self.n_pieces = int(pieces_expr.shape[0])
         # a piece bound that implies the soft-minimum row: min >= c + log(K)/s
         self.piece_bias = np.array(
-            [
-                math.log(self.samples_per_corner[groups[gi].corner]) / sharp
-                for gi in self.piece_group
-            ]
+            [math.log(self._row_size(groups[gi])) / sharp for gi in self.piece_group]
         )
         self.groups = groups
         g = ca.vertcat(*rows)
@@ -398,8 +363,18 @@ class PathOptProblem:
         return NodePath(nodes, self.L, float(np.clip(x[-1], 1e-6, 1.0)))
 
     # ------------------------------------------------------------------ parameters
+    def _row_size(self, grp) -> int:
+        """Number of pieces of a clearance row (its soft minimum's bias is log of it)."""
+        if grp.obstacle >= 0:
+            return self.samples_per_corner[grp.corner]
+        return self.options.mesh_points  # the surface-point row
+
+    def _corner(self, c: int):
+        return self.corner_last if c == self.n_corners - 1 else self.corner_mid
+
     def parameters(self, x, reference: NodePath | None = None) -> np.ndarray:
-        """Parameter vector at iterate ``x``: reference, sample cover ``rho``, mesh planes."""
+        """Parameter vector at iterate ``x``: reference, sample cover ``rho``, and the
+        critical surface points of every (mesh, corner) pair with their cover radii."""
         p = np.zeros(self.n_p)
         ref = reference.nodes[self.prefix + 1 :] if reference is not None else x[:-1].reshape(-1, 3)
         p[self._ref_slice] = np.asarray(ref).reshape(-1)
@@ -407,48 +382,50 @@ class PathOptProblem:
         rho = np.zeros(self.n_corners)
         for c in range(self.n_corners):
             q = pts[self._corner_offsets[c] : self._corner_offsets[c + 1]]
-            n_env = self.options.envelope_samples
-            env, rest = q[:n_env], q[n_env:]
-            gaps = [np.linalg.norm(np.diff(env, axis=0), axis=1)]
-            n_link = self.options.link_samples
-            for s in range(0, len(rest), n_link):
-                seg = rest[s : s + n_link]
-                gaps.append(np.linalg.norm(np.diff(seg, axis=0), axis=1))
-            # sd is 1-Lipschitz: between samples it is at most half a gap below them
-            rho[c] = 0.5 * max(float(g.max()) for g in gaps if len(g))
+            rho[c] = self._corner(c).cover(q)
         p[self._rho_slice] = rho
         if self.mesh_ids:
-            import coal
-
-            probe = coal.Sphere(1e-9)
-            req = coal.DistanceRequest()
-            base = self._plane_slice.start
-            for slot, j in enumerate(self.mesh_ids):
-                obs = self.scene.obstacles[j]
-                for c in range(self.prefix, self.n_corners):
-                    q = pts[self._corner_offsets[c] : self._corner_offsets[c + 1]]
-                    block = np.zeros((len(q), 4))
-                    for s_i, x_s in enumerate(q):
-                        res = coal.DistanceResult()
-                        d = coal.distance(
-                            obs.coal_geometry,
-                            obs.transform,
-                            probe,
-                            coal.Transform3s(np.eye(3), x_s),
-                            req,
-                            res,
-                        )
-                        p_obs = np.array(res.getNearestPoint1())
-                        n = x_s - p_obs
-                        if np.linalg.norm(n) < 1e-9 or d <= 0:
-                            n = x_s - obs.position
-                        n = n / max(np.linalg.norm(n), 1e-12)
-                        block[s_i, :3] = n
-                        block[s_i, 3] = n @ p_obs
-                    off = base + self._plane_offsets[(slot, c)]
-                    # CasADi reshapes column-major
-                    p[off : off + block.size] = block.reshape(-1, order="F")
+            self._mesh_points(x, p)
         return p
+
+    def _mesh_points(self, x, p) -> None:
+        """Fill the surface-point parameters: for each corner, the meshes' surfaces are
+        refined until every triangle's slack over the margin is at least its cover
+        radius (:func:`~hrm_opt.constraints.corner_clearance.surface_clearance`); the
+        vertices of triangles within ``mesh_band`` of the margin are the candidates,
+        and the ``mesh_points`` most critical of them fill the slots, switched on."""
+        from hrm_opt.constraints.corner_clearance import region_reach
+
+        opts = self.options
+        Kp = opts.mesh_points
+        base = self._point_slice.start
+        for c in range(self.prefix, self.n_corners):
+            vals, _ = self._corner_inputs(x, c)
+            nodes3 = np.array(vals[:3], dtype=float)
+            cc = self.corner_mid
+            reach = region_reach(nodes3, self.L, self.d_w)
+            found = []
+            for j in self.mesh_ids:
+                res = surface_clearance(
+                    self.scene.obstacles[j].surface,
+                    lambda q, n=nodes3, cc=cc: cc.smooth_values(n, q),
+                    nodes3[1], reach, opts.margin, refine=1.0, band=opts.mesh_band,
+                )  # fmt: skip
+                found += [
+                    (g - cv, pt, cv, j)
+                    for g, pt, cv in zip(res.g, res.critical, res.cover, strict=True)
+                ]
+            found.sort(key=lambda e: e[0])
+            found = found[:Kp]
+            block = np.zeros(5 * Kp)
+            pts = np.repeat(nodes3[1][None], Kp, axis=0)  # placeholders, switched off
+            source = np.full(Kp, -1)
+            for s, (_, pt, cv, j) in enumerate(found):
+                pts[s], block[3 * Kp + s], block[4 * Kp + s], source[s] = pt, cv, 1.0, j
+            block[: 3 * Kp] = pts.T.reshape(-1, order="F")
+            off = base + self._point_offsets[c]
+            p[off : off + 5 * Kp] = block
+            self._point_source[c] = source
 
     def _corner_inputs(self, x, c):
         """Numeric inputs of corner ``c`` and the X columns they occupy (-1 = fixed)."""
@@ -489,7 +466,9 @@ class PathOptProblem:
 
         x = np.asarray(x, dtype=float)
         rho = p[self._rho_slice]
-        planes_all = p[self._plane_slice]
+        point_par = p[self._point_slice]
+        Kp = self.options.mesh_points
+        m_total, m_mesh = self._margin_total, self.options.margin
         values, rows, cols, data, groups, bias, index = [], [], [], [], [], [], []
         cache = {}
         if not hasattr(self, "_piece_start"):
@@ -502,24 +481,38 @@ class PathOptProblem:
             if grp.name != "clearance" or not active[grp.start]:
                 continue
             c, j = grp.corner, grp.obstacle
-            last = c == self.n_corners - 1
-            t = self._templates["last" if last else "mid"]
+            cc = self._corner(c)
             if c not in cache:
                 vals, xcols = self._corner_inputs(x, c)
-                Q, dQ = t[4](*vals)
-                cache[c] = (np.asarray(Q), np.asarray(dQ), xcols)
-            Q, dQ, xcols = cache[c]
-            K = len(Q)
-            obs = self.scene.obstacles[j]
-            if obs.analytic:
-                v, G = t[5][j](Q, rho[c])
-                v, G = np.asarray(v).ravel(), np.asarray(G)
+                ev = cc.evaluator("points_jacobian", lambda cc=cc: cc.points_jacobian)
+                Q, dQ = ev(*vals)
+                cache[c] = (vals, Q, dQ, xcols)
+            vals, Q, dQ, xcols = cache[c]
+            if j >= 0:
+                obs = self.scene.obstacles[j]
+                K = len(Q)
+                ev = cc.evaluator(
+                    ("gradient", obs.content_key), lambda o=obs, cc=cc: cc.pieces_gradient(o)
+                )
+                v, G = ev(Q, rho[c], m_total)
+                # d v_k / d inputs = G_k . d Q_k / d inputs; vec(Q) is column-major
+                keep = np.flatnonzero(v < band)
+                J = None
+                if jacobian and len(keep):
+                    dQk = np.stack([dQ[keep + K * a] for a in range(3)], axis=1)  # (M, 3, ni)
+                    J = np.einsum("ma,mai->mi", G[keep], dQk)
             else:
-                off = self._plane_offsets[(self.mesh_ids.index(j), c)]
-                pl = planes_all[off : off + 4 * K].reshape(K, 4, order="F")
-                v = np.sum(Q * pl[:, :3], axis=1) - pl[:, 3] - self._margin_total - rho[c]
-                G = pl[:, :3]
-            keep = np.flatnonzero(v < band)
+                K = Kp
+                off = self._point_offsets[c]
+                blk = point_par[off : off + 5 * Kp]
+                P_pts = blk[: 3 * Kp].reshape(3, Kp, order="F")
+                ev = cc.evaluator(("point_jac", Kp), lambda cc=cc: cc.point_pieces_jacobian(Kp))
+                v, Jn = ev(*vals[:3], P_pts, blk[3 * Kp : 4 * Kp], blk[4 * Kp :], m_mesh)
+                keep = np.flatnonzero(v < band)
+                J = None
+                if jacobian and len(keep):  # the smooth form covers the full corner: no f
+                    J = np.zeros((len(keep), len(xcols)))
+                    J[:, :9] = Jn.reshape(Kp, 9)[keep]
             if not len(keep):
                 continue
             values.append(v[keep])
@@ -527,14 +520,11 @@ class PathOptProblem:
             groups.append(np.full(len(keep), gi))
             bias.append(np.full(len(keep), math.log(K) / self.options.softmin_sharpness))
             if jacobian:
-                # d v_k / d inputs = G_k . d Q_k / d inputs; vec(Q) is column-major
-                dQk = np.stack([dQ[keep + K * a] for a in range(3)], axis=1)  # (M, 3, ni)
-                J = np.einsum("ma,mai->mi", G[keep], dQk)
                 free = xcols >= 0
-                r, cc = np.nonzero(J[:, free])
+                r, ci = np.nonzero(J[:, free])
                 rows.append(r + m)
-                cols.append(xcols[free][cc])
-                data.append(J[:, free][r, cc])
+                cols.append(xcols[free][ci])
+                data.append(J[:, free][r, ci])
             m += len(keep)
         if not values:
             empty = np.zeros(0)
@@ -560,7 +550,12 @@ class PathOptProblem:
             q = pts[self._corner_offsets[c] : self._corner_offsets[c + 1]]
             near[c] = set(self.scene.nearby(q.min(axis=0), q.max(axis=0), reach).tolist())
         for grp in self.groups:
-            if grp.name == "clearance" and grp.obstacle not in near[grp.corner]:
+            if grp.name != "clearance":
+                continue
+            if grp.obstacle < 0:  # the surface-point row: on when a mesh is near
+                if not any(j in near[grp.corner] for j in self.mesh_ids):
+                    mask[grp.start : grp.stop] = False
+            elif grp.obstacle not in near[grp.corner]:
                 mask[grp.start : grp.stop] = False
         return mask
 
@@ -605,10 +600,16 @@ class PathOptProblem:
             if active is not None:
                 ineq &= active
             row = int(np.argmin(np.where(ineq, g, np.inf)))
-        for grp in self.groups:
+        for gi, grp in enumerate(self.groups):
             if grp.start <= row < grp.stop:
                 unit = " m" if grp.name == "clearance" else ""
-                return f"{grp.labels[row - grp.start]} (value {g[row]:.4g}{unit})"
+                label = grp.labels[row - grp.start]
+                if grp.name == "clearance" and grp.obstacle < 0:  # name the mesh
+                    v = np.asarray(self.pieces_fn(x, p)).reshape(-1)[self.piece_group == gi]
+                    j = int(self._point_source[grp.corner][int(np.argmin(v))])
+                    if j >= 0:
+                        label = f"3DSE at T_{grp.corner} vs {self.scene.obstacles[j].name}"
+                return f"{label} (value {g[row]:.4g}{unit})"
         return f"row {row}"
 
 

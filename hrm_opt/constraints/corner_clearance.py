@@ -1,0 +1,562 @@
+r"""The 3DSE corner clearance: one definition, two evaluation strategies, one numeric twin.
+
+The constraint says that the region a link sweeps as it slides through the corner
+``T_i`` (the corner's 3DSE, :mod:`hrm_opt.geometry.envelope`) keeps at least a margin
+``m`` [m] from an obstacle. It is written once here, as CasADi functions of the corner's
+nodes ``(T_{i-1}, T_i, T_{i+1})`` (and, at the path's last corner, the fraction ``f`` of
+the last link at which the tip stops), and evaluated two ways, chosen by obstacle type:
+
+*Sampled boundary* - analytic obstacles (sphere, capsule, cylinder, box).
+    ``K`` boundary samples ``x_k`` of the swept centreline region
+    (:mod:`hrm_opt.constraints.corner_samples`: the envelope ``E`` and the straight link
+    positions) against the obstacle's smooth signed distance ``sd`` (CasADi): the
+    *pieces* ``sd(x_k) - m - rho``, where ``m`` includes the link radius ``d_w`` and
+    ``rho`` is half the largest gap between neighbouring samples (``sd`` is
+    1-Lipschitz, so the region's boundary between samples is no closer than
+    ``rho``); the row is their soft minimum (a lower bound of the minimum). Conservative
+    up to the tangent-plane sag of ``sd`` between samples, which is second order.
+
+*Smooth form* - obstacles given as points (mesh surfaces, and point clouds).
+    The inner-envelope / outer-envelope / height smooth form ``g``
+    (:mod:`hrm_opt.constraints.smooth_envelope`; ``g <= dist(p, 3DSE)``) at obstacle
+    points ``p_j``, each with a cover radius ``c_j`` (every obstacle point lies within
+    ``c_j`` of some ``p_j``): pieces ``g(T, p_j) - c_j - m``. A mesh's points come from
+    a refinement of its triangles (:class:`hrm_opt.geometry.surface.SurfaceHierarchy`)
+    that stops wherever a triangle is proven clear, so the points are dense only where
+    the surface is near the 3DSE; the optimisers take the critical ones as parameters,
+    refreshed between outer iterations.
+
+Both are conservative lower bounds of the true clearance (tested against the exact 3DSE
+distance and against each other). :class:`SceneClearance` evaluates the same functions
+numerically against a whole scene for the geometric method and the scan heuristic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from hrm_opt.constants import BROAD_PHASE_REACH, FAR_PIECE
+from hrm_opt.constraints.base import Arg, Constraint
+from hrm_opt.constraints.corner_samples import corner_rear_range, envelope_points, segment_points
+from hrm_opt.constraints.numeric import Evaluator
+from hrm_opt.constraints.smooth_envelope import SmoothOptions, _mapped, _smooth_args
+from hrm_opt.geometry.surface import split
+
+__all__ = [
+    "softmin",
+    "CornerClearance",
+    "CornerRow",
+    "CornerValue",
+    "SceneClearance",
+    "surface_clearance",
+    "region_reach",
+    "corner_clearance",
+]
+
+
+def softmin(v, sharpness: float):
+    """Smooth lower bound of ``min(v)``: ``-log(sum(exp(-s v))) / s`` (never above the min).
+
+    Shifted by the hard minimum for numerical stability; the shift cancels exactly in
+    value and derivative. The bias is at most ``log(len(v)) / s``.
+    """
+    m = ca.mmin(v)
+    return m - ca.log(ca.sum1(ca.exp(-sharpness * (v - m)))) / sharpness
+
+
+class CornerClearance:
+    """The 3DSE clearance of one corner, for every obstacle type (see the module docstring).
+
+    Parameters
+    ----------
+    link_length, link_radius : float
+        ``L_D`` and ``d_w`` [m].
+    envelope_samples, link_samples : int
+        Samples of the envelope curve and of each straight link position.
+    last : bool
+        The path's last corner: its outgoing link (from ``T_i`` to the tip, a fraction
+        ``f`` of the link) is sampled too, the envelope ends where the front joint stops,
+        and ``f`` is an input.
+    sharpness : float
+        ``s`` of the soft minimum of the pieces [1/m].
+    max_points : int
+        Obstacle points per (corner, point obstacle) row of the smooth-form strategy.
+    smooth_options : SmoothOptions, optional
+
+    Attributes
+    ----------
+    points : casadi.Function
+        ``(t_prev, t_corner, t_next[, f]) -> Q`` the ``(K, 3)`` boundary samples [m].
+    K : int
+    """
+
+    def __init__(
+        self,
+        link_length: float,
+        link_radius: float,
+        *,
+        envelope_samples: int = 31,
+        link_samples: int = 25,
+        last: bool = False,
+        sharpness: float = 3000.0,
+        max_points: int = 48,
+        smooth_options: SmoothOptions | None = None,
+    ):
+        L = self.L = float(link_length)
+        self.r = float(link_radius)
+        self.last = bool(last)
+        self.sharpness = float(sharpness)
+        self.max_points = int(max_points)
+        tp, tc, tn = (ca.SX.sym(n, 3) for n in ("tp", "tc", "tn"))
+        fs = ca.SX.sym("f")
+        fr_env = np.linspace(0.0, 1.0, envelope_samples)
+        fr_link = np.linspace(0.0, 1.0, link_samples)
+        if last:
+            u_in, u_out = (tc - tp) / L, (tn - tc) / L
+            a_min = corner_rear_range(ca.dot(u_in, u_out), L, fs * L)
+            pts = (
+                envelope_points(tp, tc, tn, L, fr_env, a_min)
+                + segment_points(tp, tc, fr_link)
+                + segment_points(tc, tc + fs * (tn - tc), fr_link)
+            )
+            args = [tp, tc, tn, fs]
+        else:
+            pts = envelope_points(tp, tc, tn, L, fr_env) + segment_points(tp, tc, fr_link)
+            args = [tp, tc, tn]
+        self.K = K = len(pts)
+        n_e, n_l = int(envelope_samples), int(link_samples)
+        self.blocks = [(0, n_e)] + [(s, s + n_l) for s in range(n_e, K, n_l)]
+        P = ca.horzcat(*pts).T
+        self.points = ca.Function("points", args, [P])
+        inputs = ca.vertcat(*args)
+        self.points_jacobian = ca.Function(
+            f"points_jac_{K}", args, [P, ca.densify(ca.jacobian(ca.vec(P), inputs))]
+        ).expand()
+        v = ca.SX.sym("v", K)
+        self.softmin = ca.Function(f"softmin_{K}", [v], [softmin(v, self.sharpness)])
+        self._Q = ca.SX.sym("q", K, 3)
+        self._rho = ca.SX.sym("rho")
+        self._m = ca.SX.sym("m")
+        self._sampled: dict = {}
+        self._smooth = _smooth_args(L, link_radius, smooth_options)
+        self._point_fns: dict = {}
+        self._evaluators: dict = {}
+
+    @property
+    def n_inputs(self) -> int:
+        """Scalar inputs of :attr:`points` (9, or 10 with ``f``)."""
+        return 10 if self.last else 9
+
+    # ------------------------------------------------------------------ sampled strategy
+    def cover_expression(self, Q):
+        """``rho``: half the largest gap between neighbouring samples of ``Q (K, 3)`` [m]
+        (``sd`` is 1-Lipschitz, so between samples it is at most ``rho`` below them)."""
+        gaps = []
+        for a, b in self.blocks:
+            if b - a > 1:
+                d = Q[a + 1 : b, :] - Q[a : b - 1, :]
+                gaps.append(ca.sqrt(ca.sum2(d * d)))
+        return 0.5 * ca.mmax(ca.vertcat(*gaps))
+
+    @cached_property
+    def sample(self) -> Evaluator:
+        """Numbers: ``(t_prev, t_corner, t_next[, f]) -> [Q (K, 3), rho]``."""
+        args = [ca.SX.sym(n, 3) for n in ("tp", "tc", "tn")]
+        if self.last:
+            args.append(ca.SX.sym("f"))
+        Q = self.points(*args)
+        return Evaluator(ca.Function("samples", args, [Q, self.cover_expression(Q)]))
+
+    def cover(self, Q: np.ndarray) -> float:
+        """:meth:`cover_expression` of numeric samples ``Q (K, 3)`` [m]."""
+        return float(self._cover_eval(Q)[0][0])
+
+    @cached_property
+    def _cover_eval(self) -> Evaluator:
+        return Evaluator(ca.Function("cover", [self._Q], [self.cover_expression(self._Q)]))
+
+    def evaluator(self, key, build) -> Evaluator:
+        """An :class:`Evaluator` of ``build()``, made once per ``key``."""
+        ev = self._evaluators.get(key)
+        if ev is None:
+            ev = self._evaluators[key] = Evaluator(build())
+        return ev
+
+    def pieces(self, obstacle) -> ca.Function:
+        """``(Q (K, 3), rho, m) -> sd(x_k) - m - rho (K, 1)`` [m] for an analytic obstacle
+        (built once per obstacle geometry, :attr:`Obstacle.content_key`)."""
+        key = ("pieces", obstacle.content_key)
+        fn = self._sampled.get(key)
+        if fn is None:
+            Q, rho, m, K = self._Q, self._rho, self._m, self.K
+            sd = ca.vertcat(*[obstacle.signed_distance_casadi(Q[i, :].T) for i in range(K)])
+            fn = ca.Function(f"clear_{obstacle.kind}_{K}", [Q, rho, m], [sd - m - rho])
+            self._sampled[key] = fn
+        return fn
+
+    def pieces_gradient(self, obstacle) -> ca.Function:
+        """``(Q, rho, m) -> (pieces (K, 1), d piece_k / d x_k (K, 3))`` (expanded)."""
+        key = ("gradient", obstacle.content_key)
+        fn = self._sampled.get(key)
+        if fn is None:
+            Q, rho, m, K = self._Q, self._rho, self._m, self.K
+            vals = self.pieces(obstacle)(Q, rho, m)
+            grads = ca.horzcat(*[ca.gradient(vals[i], Q[i, :].T) for i in range(K)]).T
+            fn = ca.Function(f"clear_grad_{K}", [Q, rho, m], [vals, ca.densify(grads)]).expand()
+            self._sampled[key] = fn
+        return fn
+
+    # ------------------------------------------------------------------ smooth strategy
+    def point_pieces(self, n: int | None = None) -> ca.Function:
+        """``(t_prev, t_corner, t_next, P (3, n), cover (n, 1), active (n, 1), m) ->
+        (n, 1)`` pieces ``g(T, p_j) - c_j - m`` [m] (switched-off ones :data:`FAR_PIECE`).
+
+        The smooth form covers the full corner, so the last corner's ``f`` is not an
+        input (the full region contains the shorter sweep)."""
+        return self._point_fns_for(n or self.max_points)[0]
+
+    def point_pieces_jacobian(self, n: int | None = None) -> ca.Function:
+        """Same inputs -> ``(pieces (n, 1), d pieces / d (t_prev, t_corner, t_next) (n, 9))``."""
+        return self._point_fns_for(n or self.max_points)[1]
+
+    def _point_fns_for(self, n: int):
+        fns = self._point_fns.get(n)
+        if fns is None:
+            L, r, opt, w = self._smooth
+            g_all = _mapped(L, r, opt, w, n, gradient=False)
+            tp, tc, tn = (ca.SX.sym(s, 3) for s in ("tp", "tc", "tn"))
+            P = ca.SX.sym("p", 3, n)
+            cov = ca.SX.sym("cover", n)
+            act = ca.SX.sym("active", n)
+            m = ca.SX.sym("m")
+            g = g_all(tp, tc, tn, P).T
+            val = act * (g - cov - m) + (1.0 - act) * FAR_PIECE
+            args = [tp, tc, tn, P, cov, act, m]
+            fn = ca.Function(f"point_pieces_{n}", args, [val])
+            J = ca.densify(ca.jacobian(val, ca.vertcat(tp, tc, tn)))
+            jac = ca.Function(f"point_pieces_jac_{n}", args, [val, J]).expand()
+            fns = self._point_fns[n] = (fn, jac)
+        return fns
+
+    def smooth_values(self, nodes3: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """``g`` of world points ``(n, 3)`` for the corner ``nodes3 (3, 3)``, as numbers [m]."""
+        pts = np.asarray(points, dtype=float)
+        out = np.empty(len(pts))
+        L, r, opt, w = self._smooth
+        ev = self.evaluator(("smooth", _BLOCK), lambda: _mapped(L, r, opt, w, _BLOCK, False))
+        for s in range(0, len(pts), _BLOCK):
+            chunk = pts[s : s + _BLOCK]
+            n = len(chunk)
+            if n < _BLOCK:  # pad to the block size the function is built for
+                chunk = np.vstack([chunk, np.repeat(chunk[-1:], _BLOCK - n, axis=0)])
+            g = ev(nodes3[0], nodes3[1], nodes3[2], chunk.T)[0].reshape(-1)
+            out[s : s + n] = g[:n]
+        return out
+
+
+_BLOCK = 128
+
+
+@dataclass(frozen=True)
+class CornerValue:
+    """A corner's 3DSE clearance against a scene, as numbers.
+
+    Attributes
+    ----------
+    value : float
+        Lower bound of the clearance between the corner's 3DSE and the nearest obstacle
+        [m] (``inf`` when nothing is within reach).
+    point : (3,) array or None
+        Where it is attained: the boundary sample (analytic obstacles) or the obstacle
+        point (meshes) [m].
+    obstacle : int
+        Index of that obstacle (-1 if none).
+    """
+
+    value: float
+    point: np.ndarray | None
+    obstacle: int
+
+
+@dataclass(frozen=True)
+class SurfaceBound:
+    """What :func:`surface_clearance` finds.
+
+    Attributes
+    ----------
+    value : float
+        Lower bound of the distance from the surface to the region [m]: the smallest
+        triangle bound (``>= threshold`` when every triangle was proven).
+    point : (3,) array or None
+        The vertex of the worst triangle with the smallest ``g`` [m].
+    critical : (n, 3) array
+        Vertices of the finest-level triangles not proven beyond the threshold [m].
+    cover : (n,) array
+        Their cover radii [m] (the largest of their unproven triangles).
+    g : (n,) array
+        ``g`` at the critical vertices [m].
+    evaluations : int
+        Number of points at which ``g`` was evaluated.
+    """
+
+    value: float
+    point: np.ndarray | None
+    critical: np.ndarray
+    cover: np.ndarray
+    g: np.ndarray
+    evaluations: int
+
+
+def surface_clearance(
+    hierarchy, g_of, centre, reach: float, threshold: float, refine: float = 0.0, band=None
+) -> SurfaceBound:
+    """Lower bound of the distance from a triangle surface to a region, refined on demand.
+
+    A triangle ``t`` has the bound ``b_t = min_v g(v) - c_t`` (``v`` its vertices,
+    ``c_t`` its cover radius). It is *settled* once ``b_t >= threshold + refine c_t``;
+    other triangles are split (:func:`split`) until the hierarchy's finest cover, and
+    what is still open there bounds the clearance too.
+
+    Parameters
+    ----------
+    hierarchy : SurfaceHierarchy
+    g_of : callable
+        ``g_of(points (n, 3)) -> (n,)`` lower bounds of the points' distance to the region
+        (``<= 0`` inside it) [m].
+    centre : (3,) array
+        The region lies in the ball of radius ``reach`` around ``centre`` [m].
+    reach : float
+        [m].
+    threshold : float
+        The clearance to prove [m].
+    refine : float
+        Keep refining a triangle until its slack over ``threshold`` is ``refine`` times
+        its cover radius (0: stop as soon as it is proven). With ``refine > 0`` the
+        surface near the region ends up as fine as its distance warrants.
+    band : float, optional
+        Report as critical the vertices of every triangle (settled or open, at its final
+        level) whose bound is below ``threshold + band`` [m].
+
+    Returns
+    -------
+    SurfaceBound
+        ``value >= threshold`` exactly when the whole surface is proven that far.
+    """
+    centre = np.asarray(centre, dtype=float)
+    ball = np.linalg.norm(hierarchy.centre - centre, axis=1) - hierarchy.radius - reach
+    far = ball >= threshold + max(0.0, band or 0.0)
+    best = float(ball[far].min()) if np.any(far) else math.inf
+    tri, cover = hierarchy.triangles[~far], hierarchy.cover[~far]
+    evaluations = 0
+    point, worst = None, math.inf
+    crit_p, crit_c, crit_g = [], [], []
+    for level in range(hierarchy.depth + 1):
+        if not len(tri):
+            break
+        g = np.asarray(g_of(tri.reshape(-1, 3)), dtype=float).reshape(-1, 3)
+        evaluations += g.size
+        bound = g.min(axis=1) - cover
+        finest = level == hierarchy.depth
+        settled = np.ones(len(tri), bool) if finest else bound >= threshold + refine * cover
+        if np.any(settled):
+            i = int(np.argmin(np.where(settled, bound, np.inf)))
+            best = min(best, float(bound[i]))
+            if bound[i] < worst:
+                worst, point = float(bound[i]), tri[i, int(np.argmin(g[i]))]
+            if band is not None:
+                near = settled & (bound < threshold + band)
+                crit_p.append(tri[near].reshape(-1, 3))
+                crit_c.append(np.repeat(cover[near], 3))
+                crit_g.append(g[near].reshape(-1))
+        if finest or np.all(settled):
+            break
+        tri, cover = split(tri[~settled]), np.repeat(0.5 * cover[~settled], 4)
+    if not crit_p:
+        return SurfaceBound(best, point, np.zeros((0, 3)), np.zeros(0), np.zeros(0), evaluations)
+    pts, cov, gg = np.concatenate(crit_p), np.concatenate(crit_c), np.concatenate(crit_g)
+    # a vertex shared by several triangles: keep its largest cover
+    keys, inv = np.unique(np.round(pts, 12), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    cov_max = np.zeros(len(keys))
+    np.maximum.at(cov_max, inv, cov)
+    g_min = np.full(len(keys), np.inf)
+    np.minimum.at(g_min, inv, gg)
+    return SurfaceBound(best, point, keys, cov_max, g_min, evaluations)
+
+
+def region_reach(nodes3: np.ndarray, link_length: float, link_radius: float) -> float:
+    """Radius of a ball around the corner node that holds the corner's 3DSE [m].
+
+    The centreline region lies in the triangle of the corner and the two link ends
+    ``a_max`` from it (``L``, or ``L / sin(alpha)`` beyond 90 deg in the ray model); the
+    3DSE adds at most ``sqrt(2) d_w`` (a square prism section)."""
+    u = nodes3[1] - nodes3[0]
+    v = nodes3[2] - nodes3[1]
+    c = float(u @ v) / max(float(np.linalg.norm(u) * np.linalg.norm(v)), 1e-300)
+    a_max = link_length if c >= 0.0 else link_length / max(math.sqrt(max(1.0 - c * c, 0.0)), 0.5)
+    return a_max + math.sqrt(2.0) * link_radius
+
+
+_CORNERS: dict = {}
+
+
+def corner_clearance(link_length: float, link_radius: float, **kw) -> CornerClearance:
+    """The :class:`CornerClearance` for these sizes and settings, built once per process
+    (keyed by the values, so every problem with the same robot shares its functions)."""
+    key = (float(link_length), float(link_radius), tuple(sorted(kw.items())))
+    cc = _CORNERS.get(key)
+    if cc is None:
+        if len(_CORNERS) > 32:
+            _CORNERS.pop(next(iter(_CORNERS)))
+        cc = _CORNERS[key] = CornerClearance(link_length, link_radius, **kw)
+    return cc
+
+
+class SceneClearance:
+    """The 3DSE corner clearance against a scene, as numbers (geometric, scan heuristic).
+
+    The same functions the optimisers use (:class:`CornerClearance`), called on numbers:
+    analytic obstacles by the sampled boundary, meshes by the smooth form over their
+    refined surface.
+
+    Parameters
+    ----------
+    scene : Scene
+    link_length, link_radius : float
+        ``L_D`` and ``d_w`` [m].
+    envelope_samples, link_samples : int
+    reach : float
+        Broad-phase reach [m].
+    """
+
+    def __init__(
+        self,
+        scene,
+        link_length: float,
+        link_radius: float,
+        envelope_samples: int = 31,
+        link_samples: int = 25,
+        reach: float = BROAD_PHASE_REACH,
+    ):
+        self.scene = scene
+        self.L = float(link_length)
+        self.r = float(link_radius)
+        self.reach = float(reach)
+        kw = {"envelope_samples": envelope_samples, "link_samples": link_samples}
+        self.mid = corner_clearance(link_length, link_radius, **kw)
+        self.end = corner_clearance(link_length, link_radius, last=True, **kw)
+        self.calls = 0
+        self._analytic = [j for j, o in enumerate(scene.obstacles) if o.analytic]
+        self._meshes = [j for j, o in enumerate(scene.obstacles) if not o.analytic]
+
+    def corner(self, t_prev, t_corner, t_next, last: bool = False, threshold: float = 0.0):
+        """Clearance of one corner's 3DSE from the nearest obstacle (:class:`CornerValue`).
+
+        ``last``: the path's last corner, whose outgoing link is sampled too (up to the
+        next node, ``f = 1``). Meshes are refined until ``threshold`` [m] is proven (or
+        the finest level is reached).
+        """
+        self.calls += 1
+        cc = self.end if last else self.mid
+        args = [t_prev, t_corner, t_next] + ([1.0] if last else [])
+        Q, rho, V = self._fused(cc)(*args, self.r)
+        V = V.reshape(cc.K, -1)
+        best = CornerValue(math.inf, None, -1)
+        if V.size:
+            k, j = np.unravel_index(int(np.argmin(V)), V.shape)
+            best = CornerValue(float(V[k, j]), Q[k], int(self._analytic[j]))
+        if self._meshes:
+            lo, hi = Q.min(axis=0), Q.max(axis=0)
+            near = self.scene.nearby_aabb(lo, hi, self.r + self.reach)
+            nodes3 = np.array([t_prev, t_corner, t_next], dtype=float)
+            for j in near:
+                obs = self.scene.obstacles[int(j)]
+                if obs.analytic:
+                    continue
+                res = self.surface(nodes3, obs, threshold)
+                if res.value < best.value:
+                    best = CornerValue(res.value, res.point, int(j))
+        return best
+
+    def _fused(self, cc: CornerClearance) -> Evaluator:
+        """``(nodes[, f], m) -> [Q, rho, pieces (K, n_analytic)]``: the samples, their cover
+        and the pieces of every analytic obstacle of the scene, in one call (built from
+        :meth:`CornerClearance.pieces`, once per scene geometry)."""
+        key = ("scene", tuple(self.scene.obstacles[j].content_key for j in self._analytic))
+
+        def build():
+            args = [ca.SX.sym(n, 3) for n in ("tp", "tc", "tn")]
+            if cc.last:
+                args.append(ca.SX.sym("f"))
+            m = ca.SX.sym("m")
+            Q = cc.points(*args)
+            rho = cc.cover_expression(Q)
+            cols = [cc.pieces(self.scene.obstacles[j])(Q, rho, m) for j in self._analytic]
+            V = ca.horzcat(*cols) if cols else ca.SX(cc.K, 0)
+            return ca.Function("scene_pieces", [*args, m], [Q, rho, V]).expand()
+
+        return cc.evaluator(key, build)
+
+    def surface(self, nodes3: np.ndarray, obstacle, threshold: float) -> SurfaceBound:
+        """Smooth-form clearance of a mesh's refined surface from the corner ``nodes3``."""
+        cc = self.mid
+        return surface_clearance(
+            obstacle.surface,
+            lambda p: cc.smooth_values(nodes3, p),
+            nodes3[1],
+            region_reach(nodes3, self.L, self.r),
+            threshold,
+        )
+
+    def path(self, nodes, heading=None, threshold: float = 0.0) -> CornerValue:
+        """The smallest corner clearance along a node path (with the straight arm behind
+        ``T_0`` along ``heading`` as the first corner's incoming link)."""
+        P = np.asarray(nodes, dtype=float)
+        if heading is not None:
+            h = np.asarray(heading, dtype=float)
+            P = np.vstack([P[0] - self.L * h / np.linalg.norm(h), P])
+        best = CornerValue(math.inf, None, -1)
+        for i in range(1, len(P) - 1):
+            c = self.corner(P[i - 1], P[i], P[i + 1], last=i == len(P) - 2, threshold=threshold)
+            if c.value < best.value:
+                best = c
+        return best
+
+
+class CornerRow(Constraint):
+    """The registered form of the 3DSE corner clearance row against one analytic
+    obstacle: ``softmin_k (sd(x_k) - m - rho) >= 0`` [m], inputs the corner's nodes (and
+    ``f`` at the last corner), ``rho`` and ``m`` (for the finite-difference registry)."""
+
+    name = "clearance"
+    units = "m"
+
+    def __init__(self, corner: CornerClearance, obstacle):
+        self.corner = corner
+        self.obstacle = obstacle
+        self.inputs = (
+            Arg("t_prev", (3, 1)),
+            Arg("t_corner", (3, 1)),
+            Arg("t_next", (3, 1)),
+            *((Arg("f", (1, 1), "-"),) if corner.last else ()),
+            Arg("rho", (1, 1)),
+            Arg("m", (1, 1)),
+        )
+
+    def expression(self, *s):
+        n = 4 if self.corner.last else 3
+        Q = self.corner.points(*s[:n])
+        return self.corner.softmin(self.corner.pieces(self.obstacle)(Q, s[n], s[n + 1]))
+
+    def example(self, rng):
+        L = self.corner.L
+        a = math.radians(rng.uniform(15.0, 60.0))
+        tp = np.array([-L, 0.0, 0.0])
+        tn = L * np.array([math.cos(a), math.sin(a), 0.0])
+        out = [tp, np.zeros(3), tn] + ([np.array([0.7])] if self.corner.last else [])
+        return out + [np.array([1e-3]), np.array([self.corner.r + 0.003])]
