@@ -85,10 +85,18 @@ class PointOutcome:
 
     @classmethod
     def from_dict(cls, d: dict) -> PointOutcome:
-        num = {k: float("nan") if d.get(k) is None else float(d[k])
-               for k in ("position_error_m", "axis_error_deg")}  # fmt: skip
-        return cls(int(d["index"]), Status(d["status"]), d.get("message", ""), **num,
-                   iterations=int(d.get("iterations", 0)), time_s=float(d.get("time_s", 0.0)))  # fmt: skip
+        num = {
+            k: float("nan") if d.get(k) is None else float(d[k])
+            for k in ("position_error_m", "axis_error_deg")
+        }
+        return cls(
+            int(d["index"]),
+            Status(d["status"]),
+            d.get("message", ""),
+            **num,
+            iterations=int(d.get("iterations", 0)),
+            time_s=float(d.get("time_s", 0.0)),
+        )
 
 
 @dataclass

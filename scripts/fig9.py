@@ -25,7 +25,8 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing
 
 import numpy as np  # noqa: E402
 
-from hrm_opt.geometry.envelope import deviation_hausdorff, plot_envelope  # noqa: E402
+from hrm_opt.apps.plots import plot_envelope  # noqa: E402
+from hrm_opt.geometry.envelope import deviation_hausdorff  # noqa: E402
 
 DEG = math.pi / 180.0
 

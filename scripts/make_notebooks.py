@@ -48,7 +48,8 @@ NOTEBOOKS = {
         (
             "code",
             """\
-from hrm_opt.geometry.envelope import SafetyEnvelope, deviation_hausdorff, envelope_curve, summarize
+from hrm_opt.geometry.envelope import SafetyEnvelope, deviation_hausdorff, envelope_curve
+from hrm_opt.geometry.pipeline import summarize
 alphas = np.radians(np.linspace(0, 90, 46))
 LH = [1e3 * deviation_hausdorff(a, 0.100) for a in alphas]
 lengths = np.array([0.08, 0.10, 0.12, 0.14])
@@ -248,7 +249,7 @@ fig.tight_layout(); fig.savefig(OUT / "fig13.png", dpi=100)
         (
             "code",
             """\
-from hrm_opt.apps import compare, family_problems, summarize
+from hrm_opt import compare, family_problems, summarize
 from hrm_opt.apps.compare import format_table, paired
 problems = family_problems("cylinders?n=1&gap=1.5&seed=3") + family_problems("plates?n=2&gap=1.3..1.6&seed=101")
 opts = {m: {"time_limit": 8.0} for m in ("nlp", "sqp")}

@@ -123,6 +123,7 @@ def bench_kinematics(repeats: int) -> list[Measurement]:
 def bench_envelope(repeats: int) -> list[Measurement]:
     import casadi as ca
 
+    from hrm_opt.constraints.smooth_envelope import clearance_function
     from hrm_opt.geometry import envelope as ev
 
     rng = np.random.default_rng(0)
@@ -139,7 +140,7 @@ def bench_envelope(repeats: int) -> list[Measurement]:
     P = rng.uniform([-0.2, -0.08, -0.08], [0.15, 0.2, 0.08], (100, 3)).T.copy()
     args = [ca.DM(v) for v in (nodes[0], nodes[1], nodes[2], P)]
     t0 = time.perf_counter()
-    F = ev.clearance_function(L, r, 100)
+    F = clearance_function(L, r, 100)
     build = time.perf_counter() - t0
     out.append(
         _stats("envelope", "CasADi smooth value+grad, 1 corner x 100 pts (VM)",
@@ -147,7 +148,7 @@ def bench_envelope(repeats: int) -> list[Measurement]:
     )  # fmt: skip
     try:
         t0 = time.perf_counter()
-        Fj = ev.clearance_function(L, r, 100, jit=True)
+        Fj = clearance_function(L, r, 100, jit=True)
         Fj(*args)
         build = time.perf_counter() - t0
         out.append(

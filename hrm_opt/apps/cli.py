@@ -205,8 +205,8 @@ def _cmd_methods(args) -> int:
 
     rows = registered_methods()
     if args.json:
-        print(json.dumps([{"name": m.name, "kind": m.kind, "summary": m.summary,
-                           "color": m.color, "module": m.module} for m in rows], indent=2))  # fmt: skip
+        keys = ("name", "kind", "summary", "color", "module")
+        print(json.dumps([{k: getattr(m, k) for k in keys} for m in rows], indent=2))
         return EXIT_OK
     for m in rows:
         print(f"{m.name:<10} {m.kind:<8}  {m.summary}")
@@ -281,7 +281,8 @@ def _cmd_view(args) -> int:
 
 # ---------------------------------------------------------------- envelope
 def _cmd_envelope(args) -> int:
-    from hrm_opt.geometry.envelope import ALPHA_MAX, summarize
+    from hrm_opt.geometry.envelope import ALPHA_MAX
+    from hrm_opt.geometry.pipeline import summarize
 
     if not (0.0 <= args.alpha_deg <= math.degrees(ALPHA_MAX)):
         raise BadInputError(
@@ -329,7 +330,7 @@ def _cmd_envelope(args) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from hrm_opt.geometry.envelope import plot_envelope
+        from hrm_opt.apps.plots import plot_envelope
 
         fig, ax = plt.subplots(figsize=(6, 5))
         plot_envelope(alpha, s.link_length, s.link_radius, ax=ax, show_pipeline=True)

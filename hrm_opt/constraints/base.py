@@ -1,9 +1,9 @@
 """The contract every constraint fulfils: one CasADi definition, derivatives and numbers from it.
 
 A :class:`Constraint` is one family of rows ``lb <= g(x; p) <= ub`` of the path or IK
-problem (by default ``g >= 0``, or ``g = 0`` for equalities; :meth:`Constraint.bounds`). Its subclass writes the rows once, as a CasADi ``SX`` expression of named
-inputs (:attr:`Constraint.inputs`, with shapes and units); from that one expression
-come
+problem (by default ``g >= 0``, or ``g = 0`` for equalities; :meth:`Constraint.bounds`).
+Its subclass writes the rows once, as a CasADi ``SX`` expression of named inputs
+(:attr:`Constraint.inputs`, with shapes and units); from that one expression come
 
 * :attr:`Constraint.function` - the ``casadi.Function`` of the rows, which the NLP and
   QP formulations call on their decision variables;

@@ -146,13 +146,24 @@ def register_method(
         raise BadInputError(f"invalid method name {name!r}", field="name")
     if kind not in KINDS:
         raise BadInputError(f"unknown kind {kind!r}; valid: {', '.join(KINDS)}", field="kind")
-    if not dataclasses.is_dataclass(options):
+    if not (isinstance(options, type) and dataclasses.is_dataclass(options)):
         raise BadInputError("must be a dataclass type", field="options")
+    if any(
+        f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        for f in dataclasses.fields(options)
+        if f.init
+    ):
+        raise BadInputError("every field must have a default", field="options")
     if not callable(solve):
         raise BadInputError("must be callable", field="solve")
-    if not (isinstance(color, str) and len(color) == 7 and color[0] == "#"):
+    hexdigits = "0123456789abcdefABCDEF"
+    if not (
+        isinstance(color, str)
+        and len(color) == 7
+        and color[0] == "#"
+        and all(c in hexdigits for c in color[1:])
+    ):
         raise BadInputError(f"must be '#rrggbb', got {color!r}", field="color")
-    int(color[1:], 16)
     method = Method(name, kind, options, solve, color.lower(), summary, module or solve.__module__)
     old = _REGISTRY.get((kind, name))
     if old is not None and old.module != method.module:

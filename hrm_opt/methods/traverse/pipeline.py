@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hrm_opt.geometry.envelope import SafetyEnvelope, pipeline_radius
+from hrm_opt.geometry.envelope import SafetyEnvelope
+from hrm_opt.geometry.pipeline import pipeline_radius
 from hrm_opt.geometry.tracking import NodePath, discretize
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options

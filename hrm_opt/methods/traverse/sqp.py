@@ -1,7 +1,7 @@
 """``sqp``: a trust-region sequential QP (TrajOpt style) on the same path problem.
 
-At every iterate the constraints of :mod:`hrm_opt.methods.traverse.path_problem` - the very same CasADi
-functions the ``nlp`` method hands to IPOPT - are linearised (the 3DSE clearance rows
+At every iterate the constraints of :mod:`hrm_opt.methods.traverse.path_problem` - the very
+same CasADi functions the ``nlp`` method hands to IPOPT - are linearised (the 3DSE clearance rows
 through their per-sample pieces, see :class:`SqpSolver`), the objective gets the exact
 Hessian of the Lagrangian (multipliers from the QP's duals, eigenvalues clipped to make
 it positive definite), and the step is limited by a trust region ``|d|_inf <= Delta``.

@@ -30,7 +30,7 @@ from hrm_opt.exceptions import BadInputError
 from hrm_opt.problem.problem import load_problem
 from hrm_opt.result import Result
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 SINE = str(ROOT / "problems" / "paper_sine.toml")
 CYL2 = "family:cylinders?n=2"

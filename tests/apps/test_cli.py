@@ -10,7 +10,7 @@ import pytest
 
 from hrm_opt import __version__
 
-from .conftest import DATA, ROOT, URDF_DIR
+from ..conftest import DATA, ROOT, URDF_DIR
 
 
 def run(*args: str) -> subprocess.CompletedProcess:

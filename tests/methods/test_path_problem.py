@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hrm_opt.constraints.corner_clearance import SceneClearance
 from hrm_opt.geometry.tracking import discretize
 from hrm_opt.methods.reference import reference_curve
-from hrm_opt.constraints.corner_clearance import SceneClearance
 from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem
 from hrm_opt.problem.problem import load_problem
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from hrm_opt.certify.certifier import Certifier
-from hrm_opt.methods.base import certify_path
 from hrm_opt.geometry.tracking import NodePath, discretize
+from hrm_opt.methods.base import certify_path
 from hrm_opt.problem.problem import parse_problem
 
 SCENE = """

@@ -21,7 +21,7 @@ from hrm_opt.problem.scanpath import (
     vertical_scan,
 )
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 BLADE = trimesh.load(ROOT / "problems" / "meshes" / "blade_row_0.stl")
 BV, BF = np.asarray(BLADE.vertices), np.asarray(BLADE.faces)

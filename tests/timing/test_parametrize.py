@@ -16,7 +16,7 @@ from hrm_opt.timing.parametrize import (
     time_parametrize,
 )
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 CYL = ROOT / "problems" / "paper_cylinders.toml"
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from hrm_opt.exceptions import BadInputError, UnsupportedModelError
 from hrm_opt.robot.model import HRM, JointLimitError
 
-from .conftest import DATA
+from ..conftest import DATA
 
 
 def test_nodes_are_link_length_apart(any_robot):
@@ -112,7 +112,7 @@ def test_with_max_bend(hrm16):
 
 
 def test_base_pose_applies_to_collision_geometry():
-    from .conftest import URDF_DIR
+    from ..conftest import URDF_DIR
 
     robot = HRM.from_urdf(URDF_DIR / "hrm18.urdf", base_position=(1, 2, 3), base_yaw=0.0)
     assert robot.nodes(robot.neutral())[0] == pytest.approx([1, 2, 3])
@@ -137,7 +137,7 @@ def test_unsupported_is_a_bad_input_error():
 
 
 def test_missing_tip_frame():
-    from .conftest import URDF_DIR
+    from ..conftest import URDF_DIR
 
     with pytest.raises(UnsupportedModelError, match="tip frame"):
         HRM.from_urdf(URDF_DIR / "hrm16.urdf", tip_frame="camera")

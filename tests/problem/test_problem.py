@@ -12,7 +12,7 @@ import pytest
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.problem.problem import load_problem, parse_problem
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 PROBLEMS = sorted((ROOT / "problems").glob("*.toml"))
 

@@ -11,7 +11,7 @@ from hrm_opt.problem.shipped import shipped_urdf_path
 from hrm_opt.robot.model import HRM
 from hrm_opt.robot.urdf import DEFAULT_MODELS, HRMSpec, PlatformSpec, hrm_urdf
 
-from .conftest import URDF_DIR
+from ..conftest import URDF_DIR
 
 
 @pytest.mark.parametrize("fname", sorted(DEFAULT_MODELS))

@@ -1,5 +1,5 @@
-"""The 3DSE of one corner: closed forms against brute-force sweeps, exact queries,
-the smooth conservative clearance (numpy and CasADi) and the deviation L_H."""
+"""The exact 3DSE of one corner: closed forms against brute-force sweeps, exact queries,
+areas and meshes, and the deviation L_H."""
 
 from __future__ import annotations
 
@@ -12,92 +12,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.spatial import cKDTree
 
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry import envelope as ev
+from hrm_opt.geometry.sweep import _refined_sweep_dist as refined_sweep_dist
+from hrm_opt.geometry.sweep import tightness_gap
+
+from ..sweeps import brute_dist, corner_nodes, first_hits, polyline_dist, random_rotation, sweep  # noqa: F401
 
 DEG = math.pi / 180.0
 _WORST_GAP: list[float] = []
-
-
-# ---------------------------------------------------------------------------------------
-# independent brute force (sine rule on a beta grid; no slide-parameter formulas)
-# ---------------------------------------------------------------------------------------
-def sweep(alpha, L, n):
-    """Link positions (rear (n,2), front (n,2)) on a uniform grid of the link angle."""
-    if alpha == 0.0:
-        a = np.linspace(L, 0.0, n)
-        b = L - a
-    else:
-        beta = np.linspace(0.0, alpha, n)
-        a = L * np.sin(alpha - beta) / math.sin(alpha)
-        b = L * np.sin(beta) / math.sin(alpha)
-    rear = np.stack([-a, np.zeros_like(a)], 1)
-    front = b[:, None] * np.array([math.cos(alpha), math.sin(alpha)])
-    return rear, front
-
-
-def brute_dist(q, rear, front):
-    d = front - rear
-    ll = np.maximum(np.sum(d * d, 1), 1e-300)
-    out = np.empty(len(q))
-    for s in range(0, len(q), 128):
-        qq = q[s : s + 128, None, :] - rear[None]
-        t = np.clip(np.sum(qq * d[None], 2) / ll, 0.0, 1.0)
-        out[s : s + 128] = np.min(np.linalg.norm(qq - t[..., None] * d[None], axis=2), 1)
-    return out
-
-
-def first_hits(pole, dirs, rear, front):
-    """Distance along each ray from ``pole`` to the first swept segment it meets."""
-    e = front - rear
-    out = np.full(len(dirs), np.inf)
-    for s in range(0, len(dirs), 64):
-        d = dirs[s : s + 64, None, :]
-        w = rear[None] - pole
-        den = d[..., 0] * e[None, :, 1] - d[..., 1] * e[None, :, 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (w[..., 0] * e[None, :, 1] - w[..., 1] * e[None, :, 0]) / den
-            u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / den
-        ok = (np.abs(den) > 1e-300) & (u >= 0.0) & (u <= 1.0) & (t > 0.0)
-        out[s : s + 64] = np.min(np.where(ok, t, np.inf), axis=1)
-    return out
-
-
-def polyline_dist(q, poly):
-    """Distance of points to a dense polyline (nearest vertex, then adjacent edges)."""
-    tree = cKDTree(poly)
-    _, k = tree.query(q)
-    best = np.full(len(q), np.inf)
-    for j in (-1, 0):
-        a = poly[np.clip(k + j, 0, len(poly) - 1)]
-        b = poly[np.clip(k + j + 1, 0, len(poly) - 1)]
-        e = b - a
-        ll = np.maximum(np.sum(e * e, 1), 1e-300)
-        t = np.clip(np.sum((q - a) * e, 1) / ll, 0.0, 1.0)
-        best = np.minimum(best, np.linalg.norm(q - a - t[:, None] * e, axis=1))
-    return best
-
-
-def random_rotation(rng):
-    q = rng.normal(size=4)
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def corner_nodes(alpha, L, rng):
-    R = random_rotation(rng)
-    o = rng.normal(size=3)
-    d1 = R[:, 0]
-    d2 = R @ np.array([math.cos(alpha), math.sin(alpha), 0.0])
-    return np.stack([o - L * d1, o, o + L * d2])
 
 
 # ---------------------------------------------------------------------------------------
@@ -226,10 +150,6 @@ def test_bad_inputs_raise_bad_input_error():
     assert e.value.field == "alpha"
     with pytest.raises(BadInputError):
         env.contains(np.zeros((4, 2)))
-    with pytest.raises(BadInputError):
-        ev.SmoothOptions(n_lines=12)
-    with pytest.raises(BadInputError):
-        ev.smooth_clearance(np.zeros((2, 3)), np.zeros((1, 3)), L, r)
 
 
 # ---------------------------------------------------------------------------------------
@@ -262,7 +182,7 @@ def test_contains_and_distance_match_brute_force(alpha_deg, L, r):
     assert np.array_equal(sd <= 0, inside)
     # exact outside: against the refined (continuous) brute-force distance
     out = np.nonzero(~inside)[0][:200]
-    dref = ev._refined_sweep_dist(alpha, L, loc[out, :2])
+    dref = refined_sweep_dist(alpha, L, loc[out, :2])
     d2 = np.maximum(dref - r, 0.0)
     dz = np.maximum(np.abs(loc[out, 2]) - r, 0.0)
     assert np.allclose(sd[out], np.hypot(d2, dz), atol=1e-8 * L)
@@ -295,14 +215,14 @@ def test_points_of_every_swept_capsule_are_inside(alpha, L, r, u, seed):
 @settings(max_examples=15, deadline=None)
 @given(alpha=st.floats(0.0, 100 * DEG), L=st.floats(0.05, 0.3), r=st.floats(0.005, 0.08))
 def test_boundary_of_omega_is_tight(alpha, L, r):
-    gap = ev.tightness_gap(alpha, L, r, n=60)
+    gap = tightness_gap(alpha, L, r, n=60)
     _WORST_GAP.append(gap / L)
     assert gap < 1e-9 * L
 
 
 def test_report_worst_tightness_gap():
     cases = [(60 * DEG, 0.1, 0.02), (89.9 * DEG, 0.1, 0.05), (90 * DEG, 0.1285, 0.05)]
-    gaps = [ev.tightness_gap(a, L, r, n=80) / L for a, L, r in cases]
+    gaps = [tightness_gap(a, L, r, n=80) / L for a, L, r in cases]
     worst = max(gaps + _WORST_GAP)
     print(f"\nworst tightness gap of the 3DSE boundary: {worst:.2e} L")
     assert worst < 1e-9
@@ -421,258 +341,16 @@ def test_deviation_properties():
         assert v[1] / 0.1 == pytest.approx(v[2] / 0.14, rel=1e-9)
 
 
-def test_pipeline_radius_and_summary():
-    L, r = 0.1, 0.02
-    nodes = np.array([[0, 0, 0], [L, 0, 0], [L + L * math.cos(0.5), L * math.sin(0.5), 0]])
-    nodes = np.vstack([nodes, nodes[-1] + [0, 0, L]])
-    a2 = ev.deflection_angle(nodes[1], nodes[2], nodes[3])
-    expect = max(ev.deviation_hausdorff(0.5, L), ev.deviation_hausdorff(a2, L)) + r
-    assert ev.pipeline_radius(nodes, L, r) == pytest.approx(expect)
-    assert ev.pipeline_radius(nodes[:2], L, r) == r
-    s = ev.summarize(60 * DEG, L, r)
-    assert s.deviation == pytest.approx(0.025)
-    assert s.pipeline_radius == pytest.approx(0.045)
-    assert s.pipeline_area > s.area and s.area_ratio > 1
-    assert s.volume == pytest.approx(s.area * 2 * r)
-    # pipeline section: closed form against the numeric union of two capsules
-    a, R = 60 * DEG, 0.05
-    closed = ev._pipeline_area(a, L, R)
-    caps = [(np.array([-L, 0.0]), np.zeros(2)), (np.zeros(2), L * np.array([0.5, math.sqrt(0.75)]))]
-    num = sum(
-        ev._green_outside(
-            ev._capsule_boundary(p, q, R, 20000),
-            *caps[1 - k],
-            R * (1 - 1e-9 if k == 0 else 1 + 1e-9),
-        )
-        for k, (p, q) in enumerate(caps)
-    )
-    assert closed == pytest.approx(num, rel=1e-4)
-    # pipeline tube volume: closed form against slicing the section areas
-    tt, ww = np.polynomial.legendre.leggauss(40)
-    sl = 0.5 * math.pi * tt
-    vol = (
-        0.5
-        * math.pi
-        * sum(
-            w * ev._pipeline_area(a, L, R * math.cos(x)) * R * math.cos(x)
-            for x, w in zip(sl, ww, strict=True)
-        )
-    )
-    assert ev._pipeline_volume(a, L, R) == pytest.approx(vol, rel=1e-6)
-
-
-# ---------------------------------------------------------------------------------------
-# smooth conservative clearance
-# ---------------------------------------------------------------------------------------
-@settings(max_examples=40, deadline=None)
-@given(
-    alpha=st.one_of(st.floats(0.0, 100 * DEG), st.floats(0.0, 3 * DEG)),
-    L=st.floats(0.05, 0.3),
-    r=st.floats(0.005, 0.08),
-    seed=st.integers(0, 2**31 - 1),
-)
-def test_smooth_clearance_is_conservative(alpha, L, r, seed):
-    rng = np.random.default_rng(seed)
-    nodes = corner_nodes(alpha, L, rng)
-    env = ev.SafetyEnvelope.from_nodes(*nodes, L, r)
-    # points near the boundary of the section (both sides) and in a box around it
-    poly = env.outline(200)
-    k = rng.integers(0, len(poly), 400)
-    near = np.column_stack([poly[k], np.zeros(400)]) + rng.normal(scale=0.2 * r, size=(400, 3))
-    am = L / math.sin(env.alpha) if env.alpha > math.pi / 2 else L
-    box = rng.uniform([-am - 2 * r, -2 * r, -2 * r], [L + 2 * r, L + 2 * r, 2 * r], (400, 3))
-    pts = env.to_world(np.vstack([near, box]))
-    g = ev.smooth_clearance(nodes, pts, L, r, gradient=False)
-    sd = env.signed_distance(pts)
-    inside = env.contains(pts)
-    tol = 1e-12 * L
-    assert np.all(g[inside] <= tol)
-    assert np.all(g[~inside] <= sd[~inside] + tol)
-
-
-@pytest.mark.parametrize(
-    "alpha_deg,L,r", [(60, 0.1, 0.02), (85, 0.1285, 0.05), (95, 0.1, 0.03), (120, 0.1, 0.02)]
-)
-def test_smooth_clearance_is_conservative_around_the_end_joints(alpha_deg, L, r):
-    # dense points around both end joints, where the sector certificates and the
-    # swallowtail gate act
-    rng = np.random.default_rng(7)
-    nodes = corner_nodes(alpha_deg * DEG, L, rng)
-    env = ev.SafetyEnvelope.from_nodes(*nodes, L, r)
-    c = env._c
-    loc = []
-    for end in (c.p1, c.p2):
-        q = end + rng.uniform(-1.6 * r, 1.6 * r, (15000, 2))
-        loc.append(np.column_stack([q, rng.uniform(-0.5 * r, 0.5 * r, 15000)]))
-    pts = env.to_world(np.vstack(loc))
-    g = ev.smooth_clearance(nodes, pts, L, r, gradient=False)
-    sd = env.signed_distance(pts)
-    inside = env.contains(pts)
-    assert inside.any() and (~inside).any()
-    assert np.all(g[inside] <= 1e-12 * L)
-    assert np.all(g[~inside] <= sd[~inside] + 1e-12 * L)
-
-
-CORNERS = [0.0, 0.3, 1.2, 10.0, 60.0, 85.0, 95.0]
-
-
-@pytest.mark.parametrize("alpha_deg", CORNERS)
-def test_smooth_clearance_gradients_match_finite_differences(alpha_deg):
-    rng = np.random.default_rng(5)
-    L, r = 0.1285, 0.05
-    nodes = corner_nodes(alpha_deg * DEG, L, rng)
-    # perturb the spacing a little: nodes are decision variables in an NLP
-    nodes = nodes + rng.normal(scale=1e-3, size=(3, 3)) * (alpha_deg > 5)
-    env = ev.SafetyEnvelope.from_nodes(*nodes, L, r, length_rtol=None)
-    pts = env.to_world(rng.uniform([-0.2, -0.08, -0.08], [0.15, 0.2, 0.08], (40, 3)))
-    sc = ev.smooth_clearance(nodes, pts, L, r)
-    h = 1e-7
-    fd_n = np.zeros((40, 3, 3))
-    for i in range(3):
-        for k in range(3):
-            nn = nodes.copy()
-            nn[i, k] += h
-            gp = ev.smooth_clearance(nn, pts, L, r, gradient=False)
-            nn[i, k] -= 2 * h
-            gm = ev.smooth_clearance(nn, pts, L, r, gradient=False)
-            fd_n[:, i, k] = (gp - gm) / (2 * h)
-    fd_p = np.zeros((40, 3))
-    for k in range(3):
-        pp = pts.copy()
-        pp[:, k] += h
-        gp = ev.smooth_clearance(nodes, pp, L, r, gradient=False)
-        pp[:, k] -= 2 * h
-        gm = ev.smooth_clearance(nodes, pp, L, r, gradient=False)
-        fd_p[:, k] = (gp - gm) / (2 * h)
-    scale = 1.0 + np.abs(sc.grad_nodes).max()
-    assert np.abs(fd_n - sc.grad_nodes).max() < 1e-6 * scale
-    assert np.abs(fd_p - sc.grad_point).max() < 1e-6
-    assert np.array_equal(sc.value, ev.smooth_clearance(nodes, pts, L, r, gradient=False))
-
-
-@pytest.mark.parametrize("alpha_deg", [0.0, 1.2, 60.0, 95.0])
-def test_casadi_clearance_equals_numpy(alpha_deg):
-    ca = pytest.importorskip("casadi")
-    rng = np.random.default_rng(6)
-    L, r = 0.1, 0.02
-    nodes = corner_nodes(alpha_deg * DEG, L, rng)
-    pts = nodes[1] + rng.uniform(-0.12, 0.12, (25, 3))
-    sc = ev.smooth_clearance(nodes, pts, L, r)
-    t0, t1, t2 = (ca.SX.sym(n, 3) for n in ("t0", "t1", "t2"))
-    P = ca.SX.sym("P", 3, 25)
-    f = ca.Function("f", [t0, t1, t2, P], [ev.smooth_clearance_casadi(t0, t1, t2, P, L, r)])
-    assert np.allclose(np.array(f(*nodes, pts.T)).ravel(), sc.value, atol=1e-15, rtol=0)
-    F = ev.clearance_function(L, r, 25)
-    g, gn, gp = (np.array(v) for v in F(*nodes, pts.T))
-    assert np.allclose(g.ravel(), sc.value, atol=1e-15, rtol=0)
-    assert np.allclose(gn.T.reshape(25, 3, 3), sc.grad_nodes, atol=1e-12, rtol=1e-12)
-    assert np.allclose(gp.T, sc.grad_point, atol=1e-12, rtol=1e-12)
-    # MX symbols work too
-    m0, m1, m2 = (ca.MX.sym(n, 3) for n in ("m0", "m1", "m2"))
-    mp = ca.MX.sym("mp", 3, 25)
-    fm = ca.Function("fm", [m0, m1, m2, mp], [ev.smooth_clearance_casadi(m0, m1, m2, mp, L, r)])
-    assert np.allclose(np.array(fm(*nodes, pts.T)).ravel(), sc.value, atol=1e-14)
-
-
-def test_smooth_clearance_has_no_nan_in_degenerate_configurations():
-    L, r = 0.1, 0.02
-    straight = np.array([[-L, 0, 0], [0.0, 0, 0], [L, 0, 0]])
-    a = 60 * DEG
-    bent = np.array([[-L, 0, 0], [0.0, 0, 0], [L * math.cos(a), L * math.sin(a), 0]])
-    for nodes in (straight, bent):
-        pts = np.vstack([nodes, [[0, r, 0], [0, 0, r], [-L, 1e-12, 0], [0.5 * L, 0.0, 0.0]]])
-        sc = ev.smooth_clearance(nodes, pts, L, r)
-        assert np.all(np.isfinite(sc.value))
-        assert np.all(np.isfinite(sc.grad_nodes)) and np.all(np.isfinite(sc.grad_point))
-
-
-def test_smooth_clearance_is_continuous_through_the_straight_blend():
-    L, r = 0.1, 0.02
-    p = np.array([[0.0, 0.05, 0.01], [-0.05, -0.03, 0.0], [0.12, 0.0, 0.0]])
-    vals = []
-    for a in np.linspace(0.0, 3 * DEG, 301):
-        nodes = np.array([[-L, 0, 0], [0.0, 0, 0], [L * math.cos(a), L * math.sin(a), 0]])
-        vals.append(ev.smooth_clearance(nodes, p, L, r, gradient=False))
-    jumps = np.abs(np.diff(np.array(vals), axis=0)).max()
-    assert jumps < 2e-4
-
-
-def test_smooth_clearance_margin_is_small_in_the_regular_regime():
-    L, r = 0.1285, 0.05
-    for a in (10 * DEG, 30 * DEG, 60 * DEG):
-        mu = ev.conservative_margin(a, L, r)
-        print(f"\nconservative margin at {a / DEG:.0f} deg: {mu * 1e3:.3f} mm")
-        assert 0.0 <= mu < 3e-3 * L
-    # the certificate is exact far away along the outer offset line: g == sd
-    env = ev.SafetyEnvelope(60 * DEG, np.zeros(3), np.eye(3), L, r)
-    nodes = np.array([[-L, 0, 0], [0, 0, 0], [L * 0.5, L * math.sqrt(0.75), 0]])
-    p = np.array([[-0.05, -0.2, 0.0]])
-    assert ev.smooth_clearance(nodes, p, L, r, gradient=False)[0] == pytest.approx(
-        env.signed_distance(p)[0], abs=1e-12
-    )
-
-
 # ---------------------------------------------------------------------------------------
 # light import and drawing
 # ---------------------------------------------------------------------------------------
 def test_import_does_not_pull_heavy_modules():
     code = (
-        "import sys, hrm_opt.geometry.envelope; print(','.join(m for m in ('matplotlib', 'casadi', 'scipy')"
-        " if m in sys.modules))"
+        "import sys, hrm_opt.geometry.envelope; "
+        "print(','.join(m for m in ('matplotlib', 'casadi') if m in sys.modules))"
     )
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root
     )
-    assert "matplotlib" not in out.stdout
-
-
-def test_plot_envelope_draws():
-    mpl = pytest.importorskip("matplotlib")
-    mpl.use("Agg")
-    ax = ev.plot_envelope(60 * DEG, 0.1, 0.02, scale=1000.0, show_pipeline=True, label="60")
-    assert len(ax.lines) > 5
-    import matplotlib.pyplot as plt
-
-    plt.close(ax.figure)
-
-
-# --------------------------------------------------------------------------------------
-# node-space parametrisation (numpy and CasADi) against the closed-form envelope curve
-
-
-@pytest.mark.parametrize("alpha_deg", [0.0, 1e-4, 10.0, 30.0, 60.0, 85.0])
-def test_node_space_envelope_points_lie_on_the_envelope(alpha_deg):
-    import casadi as ca
-
-    alpha = math.radians(alpha_deg)
-    L = 0.1285
-    rot = np.linalg.qr(np.random.default_rng(3).normal(size=(3, 3)))[0]
-    origin = np.array([0.3, -0.2, 0.5])
-    d1, d2 = np.array([1.0, 0, 0]), np.array([math.cos(alpha), math.sin(alpha), 0.0])
-    tp, tc, tn = (origin + rot @ v for v in (-L * d1, np.zeros(3), L * d2))
-    fr = np.linspace(0, 1, 41)
-    pts = np.array(ev.envelope_points(tp, tc, tn, L, fr))
-    local = (pts - origin) @ rot
-    assert np.abs(local[:, 2]).max() < 1e-12
-    # ends: the link on the outgoing segment (a = 0) and on the incoming one (a = L)
-    np.testing.assert_allclose(local[0, :2], L * d2[:2], atol=1e-12)
-    np.testing.assert_allclose(local[-1, :2], -L * d1[:2], atol=1e-12)
-    if alpha_deg >= 10:
-        curve = ev.envelope_curve(alpha, L, 4001)
-        dist = np.min(np.linalg.norm(local[:, None, :2] - curve[None], axis=2), axis=1)
-        spacing = np.max(np.linalg.norm(np.diff(curve, axis=0), axis=1))
-        assert dist.max() < spacing
-    # the CasADi backend gives the same numbers
-    x = [ca.SX.sym(n, 3) for n in ("a", "b", "c")]
-    f = ca.Function("f", x, [ca.horzcat(*ev.envelope_points(*x, L, fr)).T])
-    np.testing.assert_allclose(np.asarray(f(tp, tc, tn)), pts, atol=1e-12)
-
-
-def test_corner_rear_range_matches_law_of_cosines():
-    L, alpha = 0.2, math.radians(40)
-    for f in (0.2, 0.5, 1.0):
-        a = ev.corner_rear_range(math.cos(alpha), L, f * L)
-        b = f * L
-        assert a**2 + b**2 + 2 * a * b * math.cos(alpha) == pytest.approx(L**2)
-    assert ev.corner_rear_range(math.cos(alpha), L) == 0.0
+    assert out.stdout.strip() == ""

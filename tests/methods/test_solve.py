@@ -12,7 +12,7 @@ from hrm_opt.methods.base import PathPlan, finish_traverse
 from hrm_opt.problem.problem import load_problem, parse_problem
 from hrm_opt.result import Result, Status
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 
 @pytest.fixture(scope="module")

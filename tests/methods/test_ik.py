@@ -16,7 +16,7 @@ from hrm_opt.methods.scan.table_iii import table_iii
 from hrm_opt.problem.problem import Problem
 from hrm_opt.robot.model import HRM
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 
 @pytest.fixture(scope="module")

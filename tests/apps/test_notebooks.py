@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 

@@ -11,7 +11,7 @@ from hrm_opt.methods import available_methods, solve
 from hrm_opt.problem.problem import load_problem, parse_problem
 from hrm_opt.result import Status
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 VERTICAL = ROOT / "problems" / "blade_scan_vertical.toml"
 

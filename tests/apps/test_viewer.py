@@ -13,7 +13,7 @@ from hrm_opt.methods import solve
 from hrm_opt.problem.problem import load_problem
 from hrm_opt.timing.parametrize import time_parametrize
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 
 def _chromium() -> str | None:

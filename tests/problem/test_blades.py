@@ -8,7 +8,7 @@ import pytest
 from hrm_opt.geometry.scene import Mesh
 from hrm_opt.problem.blades import BladeRowSpec, blade_angles, blade_row_meshes
 
-from .conftest import ROOT
+from ..conftest import ROOT
 
 
 def test_blades_are_closed_and_outward():

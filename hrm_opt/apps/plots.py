@@ -1,0 +1,96 @@
+"""Plots: matplotlib drawings of corners, paths and results (imported only here).
+
+Library code does not draw; the command line, the demo, the scripts and the notebooks
+call these.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hrm_opt.geometry.corner_plane import _Corner2D
+from hrm_opt.geometry.envelope import (
+    SafetyEnvelope,
+    _check_alpha,
+    _check_positive,
+    deviation_hausdorff,
+    envelope_curve,
+)
+from hrm_opt.geometry.pipeline import _capsule_boundary
+
+__all__ = ["plot_envelope"]
+
+
+def plot_envelope(
+    alpha: float,
+    link_length: float,
+    link_radius: float,
+    ax: Any = None,
+    n_positions: int = 7,
+    scale: float = 1.0,
+    color: str | None = None,
+    label: str | None = None,
+    show_links: bool = True,
+    show_pipeline: bool = False,
+) -> Any:
+    """Draw one corner in its corner-plane frame (matplotlib, imported here only).
+
+    Draws the reference polyline, ``n_positions`` link positions (centreline and
+    capsule outline), the centreline envelope ``E``, the 3DSE section outline and,
+    optionally, the pipeline section of radius ``L_H + d_w``.
+
+    Parameters
+    ----------
+    alpha, link_length, link_radius : float
+        Deflection [rad], ``L`` and ``d_w`` [m].
+    ax : matplotlib Axes, optional
+        Target axes (a new figure if omitted).
+    n_positions : int
+        Number of link positions drawn (0 for none).
+    scale : float
+        Factor applied to lengths (1000 draws in mm).
+    color, label : str, optional
+        Colour and legend label of the 3DSE outline.
+    show_links, show_pipeline : bool
+        Draw link positions / the pipeline section.
+
+    Returns
+    -------
+    matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    a = _check_alpha(alpha)
+    L = _check_positive(link_length, "link_length")
+    r = _check_positive(link_radius, "link_radius")
+    if ax is None:
+        _, ax = plt.subplots()
+    c = _Corner2D(a, L)
+    env = SafetyEnvelope(a, np.zeros(3), np.eye(3), L, r)
+    s = float(scale)
+    poly = np.vstack([[-L, 0.0], [0.0, 0.0], L * np.array([c.cos_a, c.sin_a])])
+    ax.plot(poly[:, 0] * s, poly[:, 1] * s, "k--", lw=1.0)
+    if show_links and n_positions > 0:
+        a_, b_ = c.rear_front(np.linspace(-1.0, 1.0, int(n_positions)))
+        for ai, bi in zip(a_, b_, strict=True):
+            p0 = np.array([-ai, 0.0])
+            p1 = bi * np.array([c.cos_a, c.sin_a])
+            ax.plot([p0[0] * s, p1[0] * s], [p0[1] * s, p1[1] * s], color="0.55", lw=0.8)
+            cap = _capsule_boundary(p0, p1, r, 80)
+            cap = np.vstack([cap, cap[:1]])
+            ax.plot(cap[:, 0] * s, cap[:, 1] * s, color="0.8", lw=0.5)
+    e = envelope_curve(a, L, 200)
+    ax.plot(e[:, 0] * s, e[:, 1] * s, color=color or "C1", lw=1.0, ls=":")
+    o = env.outline(600)
+    o = np.vstack([o, o[:1]])
+    ax.plot(o[:, 0] * s, o[:, 1] * s, color=color or "C0", lw=1.5, label=label)
+    if show_pipeline:
+        R = deviation_hausdorff(a, L) + r
+        for p0, p1 in ((poly[0], poly[1]), (poly[1], poly[2])):
+            cap = _capsule_boundary(p0, p1, R, 200)
+            cap = np.vstack([cap, cap[:1]])
+            ax.plot(cap[:, 0] * s, cap[:, 1] * s, color="C3", lw=0.8, ls="-.")
+    ax.set_aspect("equal")
+    return ax
