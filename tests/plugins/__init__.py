@@ -1,0 +1,1 @@
+"""Method plugins used by the tests (importable as ``tests.plugins.<name>``)."""
