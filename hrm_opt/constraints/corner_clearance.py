@@ -51,6 +51,7 @@ __all__ = [
     "softmin",
     "CornerClearance",
     "CornerRow",
+    "CornerPointRow",
     "CornerValue",
     "SceneClearance",
     "surface_clearance",
@@ -560,3 +561,39 @@ class CornerRow(Constraint):
         tn = L * np.array([math.cos(a), math.sin(a), 0.0])
         out = [tp, np.zeros(3), tn] + ([np.array([0.7])] if self.corner.last else [])
         return out + [np.array([1e-3]), np.array([self.corner.r + 0.003])]
+
+
+class CornerPointRow(Constraint):
+    """The registered form of the smooth-form strategy's pieces for ``n`` obstacle points:
+    ``g(T, p_j) - c_j - m`` [m] (switched-off points :data:`FAR_PIECE`), inputs the corner's
+    nodes, the points ``(3, n)``, covers, activities and ``m`` (for the registry)."""
+
+    name = "clearance_points"
+    units = "m"
+
+    def __init__(self, corner: CornerClearance, n: int = 4):
+        self.corner = corner
+        self.n = int(n)
+        self.inputs = (
+            Arg("t_prev", (3, 1)),
+            Arg("t_corner", (3, 1)),
+            Arg("t_next", (3, 1)),
+            Arg("p", (3, self.n)),
+            Arg("cover", (self.n, 1)),
+            Arg("active", (self.n, 1), "-"),
+            Arg("m", (1, 1)),
+        )
+
+    def expression(self, *s):
+        return self.corner.point_pieces(self.n)(*s)
+
+    def example(self, rng):
+        L, r = self.corner.L, self.corner.r
+        a = math.radians(rng.uniform(15.0, 60.0))
+        tp, tn = np.array([-L, 0.0, 0.0]), L * np.array([math.cos(a), math.sin(a), 0.0])
+        p = np.column_stack(
+            [np.array([0.2 * L, -2.0 * r - 0.02 * k, 0.1 * r]) for k in range(self.n)]
+        )
+        act = np.ones(self.n)
+        act[-1] = 0.0
+        return [tp, np.zeros(3), tn, p, np.full(self.n, 1e-3), act, np.array([0.003])]

@@ -7,8 +7,8 @@ triangle ``t`` lies within ``c_t`` of one of its vertices ``v``, and distances a
 1-Lipschitz, so ``dist(x, A) >= min_v dist(v, A) - c_t`` for any set ``A``.
 
 For a triangle, the point farthest from all three vertices is the circumcentre when the
-triangle is acute (``c = R``, the circumradius) and the midpoint of the longest edge
-otherwise (``c = l_max / 2``). Splitting every triangle at its edge midpoints into four
+triangle is acute (``c = R``, the circumradius), and a point of the longest edge
+otherwise (:func:`cover_radius`). Splitting every triangle at its edge midpoints into four
 similar ones halves ``c`` (:func:`split`), so a query can prove most of a surface clear
 on the coarse triangles and refine only where the bound is inconclusive
 (:func:`hrm_opt.constraints.corner_clearance.surface_clearance`).
@@ -32,17 +32,30 @@ def cover_radius(tri: np.ndarray) -> np.ndarray:
     Returns
     -------
     (F,) array
-        The circumradius of acute triangles, half the longest edge otherwise.
+        The circumradius of acute (and right) triangles. Obtuse ones: the farthest
+        point lies on the longest edge ``c`` where the perpendicular bisector of another
+        edge crosses it, ``d_a = b^2 c / (b^2 + c^2 - a^2)`` from one end (and ``d_b``
+        symmetrically), at ``max(min(d_a, c - d_a), min(d_b, c - d_b))``.
     """
-    a = np.linalg.norm(tri[:, 1] - tri[:, 2], axis=1)
-    b = np.linalg.norm(tri[:, 2] - tri[:, 0], axis=1)
-    c = np.linalg.norm(tri[:, 0] - tri[:, 1], axis=1)
+    e = np.stack(
+        [
+            np.linalg.norm(tri[:, 1] - tri[:, 2], axis=1),
+            np.linalg.norm(tri[:, 2] - tri[:, 0], axis=1),
+            np.linalg.norm(tri[:, 0] - tri[:, 1], axis=1),
+        ],
+        axis=1,
+    )
+    a, b, c = np.sort(e, axis=1).T  # c the longest
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    e = np.sort(np.stack([a, b, c], axis=1), axis=1)
-    acute = e[:, 2] ** 2 < e[:, 0] ** 2 + e[:, 1] ** 2
+    acute = c * c <= a * a + b * b
     with np.errstate(divide="ignore", invalid="ignore"):
         R = a * b * c / (4.0 * area)
-    return np.where(acute & (area > 0), R, 0.5 * e[:, 2])
+        d_a = b * b * c / (b * b + c * c - a * a)
+        d_b = a * a * c / (a * a + c * c - b * b)
+    obtuse = np.maximum(np.minimum(d_a, c - d_a), np.minimum(d_b, c - d_b))
+    out = np.where(acute, R, obtuse)
+    # degenerate (zero-area) triangles: half the longest edge bounds it
+    return np.where(np.isfinite(out) & (area > 0), out, 0.5 * c)
 
 
 def split(tri: np.ndarray) -> np.ndarray:

@@ -1,0 +1,172 @@
+"""The 3DSE corner clearance: both evaluation strategies against the exact 3DSE distance and
+against each other; the surface refinement; the numeric twin against a whole scene."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from hrm_opt.constraints.corner_clearance import SceneClearance, surface_clearance
+from hrm_opt.constraints.smooth_envelope import conservative_margin
+from hrm_opt.geometry.envelope import SafetyEnvelope
+from hrm_opt.geometry.scene import Box, Cylinder, Mesh, Scene, Sphere
+from hrm_opt.geometry.surface import SurfaceHierarchy, cover_radius, split
+
+from ..sweeps import random_rotation
+
+L, R = 0.1285, 0.05
+
+
+def _corner(alpha, rng):
+    Rm = random_rotation(rng)
+    o = rng.normal(scale=0.2, size=3)
+    d1 = Rm[:, 0]
+    d2 = Rm @ np.array([math.cos(alpha), math.sin(alpha), 0.0])
+    return np.stack([o - L * d1, o, o + L * d2]), Rm, o
+
+
+def _exact_clearance(nodes, obstacle, spacing=0.0015):
+    """An upper bound of the true clearance, tight to about ``spacing``: the smaller of
+    the obstacle's surface samples against the exact 3DSE distance, and the 3DSE's
+    boundary samples against the obstacle's exact signed distance."""
+    env = SafetyEnvelope.from_nodes(*nodes, L, R)
+    a = float(env.signed_distance(obstacle.surface_points(spacing)).min())
+    verts, _ = env.mesh(800)
+    b = float(obstacle.signed_distance(verts).min())
+    return min(a, b)
+
+
+def _place(kind, nodes, Rm, rng, gap):
+    """An obstacle ``gap`` [m] (about) beyond the 3DSE, on its outer or inner side."""
+    o = nodes[1]
+    side = Rm[:, 1] * (1.0 if rng.uniform() < 0.5 else -1.0)
+    offset = Rm[:, 2] * rng.uniform(-0.3, 0.3) * R
+    if kind == "sphere":
+        rad = rng.uniform(0.02, 0.05)
+        return Sphere.make("s", o + side * (R + gap + rad + 0.02) + offset, rad)
+    if kind == "cylinder":
+        rad = rng.uniform(0.02, 0.04)
+        return Cylinder.make("c", o + side * (R + gap + rad + 0.02), Rm[:, 2], rad, 0.3)
+    size = rng.uniform(0.03, 0.08, size=3)
+    return Box.make("b", o + side * (R + gap + 0.5 * size.max() + 0.02), size, Rm)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    alpha=st.floats(math.radians(5.0), math.radians(80.0)),
+    kind=st.sampled_from(["sphere", "cylinder", "box"]),
+    gap=st.floats(0.0, 0.03),
+    seed=st.integers(0, 10_000),
+)
+def test_sampled_strategy_is_a_tight_lower_bound(alpha, kind, gap, seed):
+    rng = np.random.default_rng(seed)
+    nodes, Rm, _ = _corner(alpha, rng)
+    obs = _place(kind, nodes, Rm, rng, gap)
+    sc = SceneClearance(Scene([obs]), L, R, reach=1.0)
+    value = sc.corner(*nodes).value
+    exact = _exact_clearance(nodes, obs)
+    assume(exact > -0.01)
+    _, rho = sc.mid.sample(*nodes)
+    assert value <= exact + 1e-9  # conservative
+    assert value >= exact - float(rho[0]) - 2e-3  # and not by more than the sample cover
+
+
+def _as_mesh(obstacle):
+    v, f = obstacle.triangles(24)
+    return Mesh.make(obstacle.name + "_mesh", v, f)
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    alpha=st.floats(math.radians(5.0), math.radians(75.0)),
+    kind=st.sampled_from(["sphere", "box"]),
+    gap=st.floats(0.0, 0.03),
+    seed=st.integers(0, 10_000),
+)
+def test_smooth_strategy_is_a_tight_lower_bound_and_agrees_with_the_sampled_one(
+    alpha, kind, gap, seed
+):
+    rng = np.random.default_rng(seed)
+    nodes, Rm, _ = _corner(alpha, rng)
+    obs = _place(kind, nodes, Rm, rng, gap)
+    mesh = _as_mesh(obs)
+    exact = _exact_clearance(nodes, mesh)
+    assume(exact > 0.0)  # a surface bound is a distance, not a penetration depth
+    smooth = SceneClearance(Scene([mesh]), L, R, reach=1.0)
+    # refine everywhere below the exact value: the bound is then as tight as it gets
+    got = smooth.surface(np.asarray(nodes), mesh, threshold=exact + 0.01)
+    assert got.value <= exact + 1e-9
+    mu = conservative_margin(alpha, L, R)
+    slack = 2.0 * mesh.surface.finest_cover + mu + 1e-3
+    assert got.value >= exact - slack
+    # the sampled strategy on the analytic shape bounds the same clearance
+    sampled = SceneClearance(Scene([obs]), L, R, reach=1.0).corner(*nodes).value
+    exact_analytic = _exact_clearance(nodes, obs)
+    _, rho = smooth.mid.sample(*nodes)
+    tol = slack + float(rho[0]) + abs(exact - exact_analytic) + 2e-3
+    assert abs(sampled - got.value) <= tol
+
+
+def test_a_penetrating_obstacle_gives_a_negative_clearance_in_both_strategies():
+    rng = np.random.default_rng(1)
+    nodes, Rm, o = _corner(math.radians(40.0), rng)
+    ball = Sphere.make("s", o + Rm[:, 1] * 0.03, 0.03)
+    assert SceneClearance(Scene([ball]), L, R).corner(*nodes).value < 0
+    mesh = _as_mesh(ball)
+    assert SceneClearance(Scene([mesh]), L, R).corner(*nodes, threshold=0.0).value < 0
+
+
+# --------------------------------------------------------------------------- surfaces
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_cover_radius_bounds_the_distance_to_the_nearest_vertex(seed):
+    rng = np.random.default_rng(seed)
+    tri = rng.normal(size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
+    c = cover_radius(tri)[0]
+    w = rng.dirichlet(np.ones(3), size=2000)
+    pts = w @ tri[0]
+    nearest = np.linalg.norm(pts[:, None, :] - tri[0][None], axis=2).min(axis=1)
+    assert nearest.max() <= c + 1e-12
+    # the circumcentre (acute) or the longest edge's midpoint attains it
+    assert nearest.max() >= 0.97 * c
+    kids = split(tri)
+    np.testing.assert_allclose(cover_radius(kids), 0.5 * c, rtol=1e-9)
+
+
+def test_surface_clearance_proves_far_surfaces_cheaply_and_refines_near_ones():
+    box = Box.make("b", [0.0, 0.0, 0.0], [0.2, 0.2, 0.2])
+    v, f = box.triangles()
+    h = SurfaceHierarchy(v, f, finest_cover=0.002)
+    centre = np.array([0.3, 0.0, 0.0])
+
+    def g_of(p):  # distance to a ball of radius 0.15 around centre
+        return np.linalg.norm(p - centre, axis=1) - 0.15
+
+    far = surface_clearance(h, g_of, centre, 0.15, threshold=-0.5)
+    assert far.value >= -0.5 and far.evaluations <= 3 * len(f)
+    near = surface_clearance(h, g_of, centre, 0.15, threshold=0.049, band=0.01)
+    # the box face at x = 0.1 is 0.05 from the ball: proven up to the finest cover
+    assert 0.05 - 2 * 0.002 - 1e-9 <= near.value <= 0.05 + 1e-9
+    # critical: points whose bound is within the band, near the face facing the ball
+    assert np.any(np.isclose(near.critical[:, 0], 0.1))
+    assert (near.g - near.cover).min() < 0.049 + 0.01
+    assert np.all(near.critical[:, 0] > 0.05)
+    inside = surface_clearance(h, g_of, centre, 0.15, threshold=0.06)
+    assert inside.value < 0.06 and inside.point is not None
+
+
+def test_path_clearance_is_the_smallest_corner_clearance():
+    posts = [Cylinder.make(f"p{i}", [0.2 + 0.1 * i, 0.12, 0.0], [0, 0, 1], 0.03, 0.4)
+             for i in range(3)]  # fmt: skip
+    sc = SceneClearance(Scene(posts), L, R)
+    nodes = np.array([[0.0, 0.0, 0.0], [L, 0.0, 0.0], [2 * L, 0.02, 0.0], [3 * L, 0.0, 0.0]])
+    h = np.array([1.0, 0.0, 0.0])
+    whole = sc.path(nodes, h)
+    P = np.vstack([nodes[0] - L * h, nodes])
+    each = [sc.corner(P[i - 1], P[i], P[i + 1], last=i == len(P) - 2).value
+            for i in range(1, len(P) - 1)]  # fmt: skip
+    assert whole.value == pytest.approx(min(each), abs=0)
