@@ -162,7 +162,8 @@ def bench_envelope(repeats: int) -> list[Measurement]:
 
 def bench_clearance(repeats: int) -> list[Measurement]:
     from hrm_opt.geometry.envelope_prisms import path_clearance
-    from hrm_opt.geometry.scene import Cylinder, Scene
+    from hrm_opt.geometry.obstacles import Cylinder
+    from hrm_opt.geometry.scene import Scene
 
     rng = np.random.default_rng(1)
     L, r = 0.1285, 0.05
@@ -236,8 +237,8 @@ def bench_scan(repeats: int) -> list[Measurement]:
         SerpentineOptions,
         sample_configurations,
         serpentine_ik,
-        serpentine_ik_batch,
     )
+    from hrm_opt.methods.scan.serpentine_batch import serpentine_ik_batch
     from hrm_opt.problem.problem import load_problem
 
     L, n = 0.1285, 8

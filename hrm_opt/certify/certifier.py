@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from hrm_opt.certify.scene import cert_obstacles
+from hrm_opt.constants import GOAL_TOLERANCE
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.result import Status
 
@@ -315,7 +316,7 @@ class Certifier:
         cert.tip_path_length_m = float(np.linalg.norm(np.diff(tips, axis=0), axis=1).sum())
         if goal is not None:
             cert.tip_error_m = float(np.linalg.norm(tips[-1] - np.asarray(goal, dtype=float)))
-            tol = goal_tolerance if goal_tolerance is not None else 0.005
+            tol = goal_tolerance if goal_tolerance is not None else GOAL_TOLERANCE
             if cert.tip_error_m > tol:
                 failures.append(
                     f"goal missed: tip is {cert.tip_error_m * 1000:.2f} mm from the goal "

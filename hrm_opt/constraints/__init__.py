@@ -52,7 +52,7 @@ def registry() -> list:
     )
     from hrm_opt.constraints.path_rows import Bend, GoalReach, LinkLength
     from hrm_opt.constraints.smooth_envelope import SmoothEnvelope
-    from hrm_opt.geometry.scene import Box, Capsule, Cylinder, Sphere
+    from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Sphere
 
     L, r = 0.1285, 0.05
     kw = {"envelope_samples": 9, "link_samples": 7}

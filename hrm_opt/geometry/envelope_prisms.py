@@ -29,6 +29,10 @@ import numpy as np
 
 from hrm_opt.geometry.envelope import SafetyEnvelope
 
+#: Broad-phase reach of this cross-check [m]: wider than the planners'
+#: :data:`~hrm_opt.constants.BROAD_PHASE_REACH`, so it never misses what they consider.
+PRISM_REACH = 0.2
+
 __all__ = [
     "EnvelopePieces",
     "CornerClearance",
@@ -189,7 +193,7 @@ class CornerClearance:
 
 
 def corner_clearance(
-    pieces: EnvelopePieces, scene, reach: float = 0.2, corner: int = -1, near=None
+    pieces: EnvelopePieces, scene, reach: float = PRISM_REACH, corner: int = -1, near=None
 ) -> CornerClearance:
     """Clearance of one corner's 3DSE from the obstacles within ``reach`` [m] (broad phase).
 
@@ -206,7 +210,9 @@ def corner_clearance(
     return best
 
 
-def path_clearance(nodes, link_length: float, link_radius: float, scene, heading=None, reach=0.2):
+def path_clearance(
+    nodes, link_length: float, link_radius: float, scene, heading=None, reach=PRISM_REACH
+):
     """Clearance of a whole node path: every corner's 3DSE and the straight ends.
 
     Parameters
@@ -279,7 +285,7 @@ def path_clearance(nodes, link_length: float, link_radius: float, scene, heading
 
 def _capsule_distance(scene, a, b, radius: float, near):
     """Scene distance of the capsule of ``radius`` [m] around the segment ``a b`` [m]."""
-    from hrm_opt.geometry.scene import rotation_from_axis
+    from hrm_opt.geometry.obstacles import rotation_from_axis
 
     cap = coal.Capsule(radius, float(np.linalg.norm(b - a)))
     axis = b - a if np.linalg.norm(b - a) > 1e-12 else np.array([0.0, 0.0, 1.0])

@@ -30,6 +30,7 @@ from urllib.parse import parse_qsl
 
 import numpy as np
 
+from hrm_opt.constants import GOAL_TOLERANCE
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.problem.problem import Problem, parse_problem
 
@@ -124,7 +125,7 @@ def _header(name: str, description: str) -> str:
 def _task(goal, seed: int) -> str:
     g = ", ".join(f"{v:.4f}" for v in goal)
     return (
-        f'[task]\nkind = "traverse"\ngoal = [{g}]\ngoal_tolerance = 0.005\n\n'
+        f'[task]\nkind = "traverse"\ngoal = [{g}]\ngoal_tolerance = {GOAL_TOLERANCE}\n\n'
         '[task.reference]\nkind = "planner"\nplanner = "rrtconnect"\n'
         f"time_limit = 2.0\nseed = {seed}\n"
     )

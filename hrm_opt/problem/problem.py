@@ -19,8 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from hrm_opt.constants import CONFINED_REACH, GOAL_TOLERANCE
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.geometry.scene import Box, Capsule, Cylinder, Mesh, Obstacle, Scene, Sphere
+from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Sphere
+from hrm_opt.geometry.scene import Scene
 from hrm_opt.problem.shipped import shipped_data_path, shipped_problem_path, shipped_urdf_path
 from hrm_opt.robot.model import HRM
 
@@ -577,7 +579,7 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         task = _scan_task(tf, robot, scene)
     else:
         goal = tf.vector("goal")
-        tol = tf.number("goal_tolerance", 0.005, positive=True)
+        tol = tf.number("goal_tolerance", GOAL_TOLERANCE, positive=True)
         ref = _reference(tf.table("reference"))
         tf.check_unknown()
         task = TraverseTask(goal=goal, goal_tolerance=tol, reference=ref)
@@ -675,7 +677,9 @@ def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
     return task
 
 
-def _confined_joints(robot: HRM, scene: Scene, q, target: str, reach: float = 0.1) -> int:
+def _confined_joints(
+    robot: HRM, scene: Scene, q, target: str, reach: float = CONFINED_REACH
+) -> int:
     """Leading joints whose centres lie within ``reach`` [m] of a link-radius-grown obstacle
     other than the scanned one (the confined region of eq. (16), from the obstacle layout)."""
     others = [o for o in scene.obstacles if o.name != target]

@@ -108,12 +108,13 @@ def test_nan_trajectory(problem):
 
 
 def test_robot_inside_a_closed_mesh_is_caught(tmp_path):
-    from hrm_opt.geometry.scene import Box
+    from hrm_opt.geometry.obstacles import Box
 
     v, f = Box.make("hall", [0, 0, 0], [4.0, 3.0, 3.0]).triangles()
     lines = [f"v {x} {y} {z}" for x, y, z in v] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in f]
     (tmp_path / "hall.obj").write_text("\n".join(lines) + "\n")
-    from hrm_opt.geometry.scene import Mesh, Scene
+    from hrm_opt.geometry.obstacles import Mesh
+    from hrm_opt.geometry.scene import Scene
 
     problem = parse_problem(SCENE, "hall.toml")
     # the goal check would reject this scene; build it by hand

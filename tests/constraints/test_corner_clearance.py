@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from hrm_opt.constraints.corner_clearance import SceneClearance, surface_clearance
 from hrm_opt.constraints.smooth_envelope import conservative_margin
 from hrm_opt.geometry.envelope import SafetyEnvelope
-from hrm_opt.geometry.scene import Box, Cylinder, Mesh, Scene, Sphere
+from hrm_opt.geometry.obstacles import Box, Cylinder, Mesh, Sphere
+from hrm_opt.geometry.scene import Scene
 from hrm_opt.geometry.surface import SurfaceHierarchy, cover_radius, split
 
 from ..sweeps import random_rotation
@@ -127,12 +128,22 @@ def test_cover_radius_bounds_the_distance_to_the_nearest_vertex(seed):
     rng = np.random.default_rng(seed)
     tri = rng.normal(size=(1, 3, 3)) * rng.uniform(0.01, 1.0, size=3)[None, :, None]
     c = cover_radius(tri)[0]
+    A, B, C = tri[0]
     w = rng.dirichlet(np.ones(3), size=2000)
-    pts = w @ tri[0]
+    edges = np.linspace(0.0, 1.0, 2001)[:, None]
+    pts = np.vstack([w @ tri[0], A + edges * (B - A), B + edges * (C - B), C + edges * (A - C)])
+    # the circumcentre, where it lies in the triangle (it attains the radius then)
+    ab, ac = B - A, C - A
+    n = np.cross(ab, ac)
+    cc = A + np.cross(np.dot(ab, ab) * ac - np.dot(ac, ac) * ab, n) / (2.0 * np.dot(n, n))
+    M = np.column_stack([ab, ac])
+    uv = np.linalg.lstsq(M, cc - A, rcond=None)[0]
+    if uv.min() >= 0 and uv.sum() <= 1:
+        pts = np.vstack([pts, cc])
     nearest = np.linalg.norm(pts[:, None, :] - tri[0][None], axis=2).min(axis=1)
-    assert nearest.max() <= c + 1e-12
-    # the circumcentre (acute) or the longest edge's midpoint attains it
-    assert nearest.max() >= 0.97 * c
+    assert nearest.max() <= c * (1 + 1e-9)
+    # it is attained (up to the edge sampling): the bound is not loose
+    assert nearest.max() >= c * (1 - 1e-3)
     kids = split(tri)
     np.testing.assert_allclose(cover_radius(kids), 0.5 * c, rtol=1e-9)
 

@@ -115,7 +115,6 @@ def test_a_wrong_jacobian_would_be_caught(monkeypatch):
     from hrm_opt.constraints.path_rows import Bend
 
     c = Bend(0.1285, 0.5)
-    args = c.example(np.random.default_rng(0))
     wrong = Bend(0.2, 0.5)  # another L: the rows differ by a factor
     monkeypatch.setattr(c, "jacobian_function", wrong.jacobian_function)
     with pytest.raises(AssertionError):

@@ -14,7 +14,8 @@ from hrm_opt.geometry.envelope_prisms import (
     envelope_pieces,
     path_clearance,
 )
-from hrm_opt.geometry.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Mesh, Sphere
+from hrm_opt.geometry.scene import Scene
 
 L, R = 0.1285, 0.05
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.geometry.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Mesh, Sphere
+from hrm_opt.geometry.scene import Scene
 
 
 def _shapes():

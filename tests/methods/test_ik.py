@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hrm_opt.geometry.scene import Scene, Sphere
+from hrm_opt.geometry.obstacles import Sphere
+from hrm_opt.geometry.scene import Scene
 from hrm_opt.methods.scan.ik import IkOptions, link_points
 from hrm_opt.methods.scan.nlp_ik import NlpIk
 from hrm_opt.methods.scan.qp_ik import QpIk

@@ -16,8 +16,8 @@ from hrm_opt.methods.scan.serpentine import (
     bend_limits,
     sample_configurations,
     serpentine_ik,
-    serpentine_ik_batch,
 )
+from hrm_opt.methods.scan.serpentine_batch import serpentine_ik_batch
 from hrm_opt.methods.scan.table_iii import heuristic_table_iii
 
 L = 0.1285

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrm_opt.geometry.scene import Mesh
+from hrm_opt.geometry.obstacles import Mesh
 from hrm_opt.problem.blades import BladeRowSpec, blade_angles, blade_row_meshes
 
 from ..conftest import ROOT

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hrm_opt.exceptions import BadInputError
-from hrm_opt.geometry.scene import Mesh
+from hrm_opt.geometry.obstacles import Mesh
 from hrm_opt.problem.scanpath import (
     ScanPath,
     closest_points,

@@ -33,6 +33,7 @@ import casadi as ca
 import coal
 import numpy as np
 
+from hrm_opt.constants import CLEARANCE_MARGIN
 from hrm_opt.constraints.ik_rows import link_points
 from hrm_opt.result import Status
 
@@ -70,7 +71,7 @@ class IkOptions:
         Largest joint step per QP iteration [rad]. Default 0.2.
     """
 
-    margin: float = 0.003
+    margin: float = CLEARANCE_MARGIN
     link_samples: int = 5
     mesh_reach: float = 0.15
     w_confined: float = 100.0

@@ -18,7 +18,7 @@ import numpy as np
 from hrm_opt.constraints.ik_rows import JointCone
 from hrm_opt.constraints.numeric import Evaluator
 from hrm_opt.exceptions import BadInputError, SolverError
-from hrm_opt.geometry.scene import rotation_from_axis
+from hrm_opt.geometry.obstacles import rotation_from_axis
 from hrm_opt.methods.qp_settings import solver_settings
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult

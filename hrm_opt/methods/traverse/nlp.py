@@ -4,8 +4,8 @@ The problem of :mod:`hrm_opt.methods.traverse.path_problem` (3DSE clearance as s
 inequalities, link lengths, bend limits, goal) goes to ``casadi.nlpsol("ipopt")`` with
 exact first and second derivatives from CasADi. It is warm-started from the geometric
 method's nodes (or from the discretised reference), and solved in outer iterations that
-refresh the nearby obstacle sets (coal broad phase) and the meshes' critical points. The solver and its
-functions are built once per problem and node count and cached; the build time is
+refresh the nearby obstacle sets (coal broad phase) and the meshes' critical points. The
+solver and its functions are built once per problem and node count and cached; the build time is
 reported apart from the solve time. IPOPT's return status is reported as it is.
 """
 
