@@ -336,16 +336,6 @@ _ONE: dict = {}
 _MAPPED: dict = {}
 
 
-def _nodes3(nodes_triple: Any) -> np.ndarray:
-    t = np.asarray(nodes_triple, dtype=float)
-    if t.shape != (3, 3) or not np.all(np.isfinite(t)):
-        raise BadInputError(
-            f"expected a finite (3, 3) array of nodes (T_prev, T_i, T_next), got {t.shape}",
-            field="nodes_triple",
-        )
-    return t
-
-
 def _points(points: Any) -> np.ndarray:
     p = np.asarray(points, dtype=float)
     if p.ndim == 1 and p.shape[0] == 3:

@@ -27,6 +27,7 @@ on coal's distances and normals, iterated to tolerance.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import casadi as ca
@@ -158,6 +159,16 @@ class IkBase:
         d = nodes[-1] - nodes[-2]
         d /= np.linalg.norm(d)
         return e_p, float(math.acos(max(-1.0, min(1.0, float(d @ axis)))))
+
+    def result(self, q, target, axis, iterations: int, t0: float, message: str) -> IkResult:
+        """The outcome at ``q``: ``SUCCESS`` when the tip (and the camera axis) are within
+        tolerance; ``t0`` is the solve's start (``time.perf_counter``)."""
+        e_p, e_a = self.errors(q, target, axis)
+        ok = e_p <= self.options.position_tolerance and (
+            not self.orientation or e_a <= self.options.axis_tolerance
+        )
+        st = Status.SUCCESS if ok else Status.FAILED
+        return IkResult(q, st, e_p, e_a, int(iterations), time.perf_counter() - t0, message)
 
     def mesh_planes(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest points ``c``, normals ``n`` and activity of every (point, mesh) pair."""

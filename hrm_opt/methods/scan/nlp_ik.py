@@ -21,7 +21,6 @@ from hrm_opt.constraints.ik_rows import (
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
-from hrm_opt.result import Status
 
 __all__ = ["NlpIk", "solve_nlp_scan"]
 
@@ -107,12 +106,7 @@ class NlpIk(IkBase):
             q = q_new
             if st.get("success", False) and moved < 1e-6:
                 break
-        e_p, e_a = self.errors(q, target, axis)
-        ok = e_p <= self.options.position_tolerance and (
-            not self.orientation or e_a <= self.options.axis_tolerance
-        )
-        st = Status.SUCCESS if ok else Status.FAILED
-        return IkResult(q, st, e_p, e_a, iterations, time.perf_counter() - t0, f"IPOPT: {status}")
+        return self.result(q, target, axis, iterations, t0, f"IPOPT: {status}")
 
 
 def solve_nlp_scan(problem, options: ScanOptions, seed: int = 0):

@@ -23,7 +23,6 @@ from hrm_opt.methods.qp_settings import solver_settings
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
-from hrm_opt.result import Status
 
 __all__ = ["QpIk", "solve_qp_scan"]
 
@@ -172,10 +171,7 @@ class QpIk(IkBase):
             if float(np.abs(dq).max()) < 1e-9:
                 msg = f"stalled at step {it} (a constraint blocks the task)"
                 break
-        e_p, e_a = self.errors(q, target, axis)
-        ok = e_p <= o.position_tolerance and (not self.orientation or e_a <= o.axis_tolerance)
-        st = Status.SUCCESS if ok else Status.FAILED
-        return IkResult(q, st, e_p, e_a, it, time.perf_counter() - t0, f"QP IK: {msg}")
+        return self.result(q, target, axis, it, t0, f"QP IK: {msg}")
 
 
 _NODE_JAC: dict = {}

@@ -23,9 +23,11 @@ from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.registry import register_method
-from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem, plan_from_solution
-from hrm_opt.methods.warm_start import initial_path
-from hrm_opt.result import Status
+from hrm_opt.methods.traverse.path_problem import (
+    PathOptOptions,
+    PathOptProblem,
+    solve_path_problem,
+)
 
 __all__ = ["NlpOptions", "solve_nlp", "NlpSolver"]
 
@@ -183,18 +185,11 @@ def get_solver(problem, initial: NodePath, options: NlpOptions) -> tuple[NlpSolv
 def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:
     """Solve the path optimisation with IPOPT; see the module docstring."""
     opts = as_options(NlpOptions, options, "methods.nlp")
-    initial, ref_curve, timings, error = initial_path(problem, opts.warm_start, seed)
-    if initial is None:
-        return PathPlan(None, Status.INFEASIBLE, f"no reference: {error}", timings=timings)
-    warm = timings.pop("warm_start", opts.warm_start)
-    timings = {k: v for k, v in timings.items() if isinstance(v, int | float)}
-    solver, built = get_solver(problem, initial, opts)
-    timings["build_s"] = solver.build_time_s if built else 0.0
-    t0 = time.perf_counter()
-    out = solver.solve(solver.po.x_from_path(initial), initial, opts)
-    t_solve = time.perf_counter() - t0
-    timings["solve_s"] = t_solve
-    stats = {
+    return solve_path_problem(problem, opts, seed, get_solver, "IPOPT", _stats)
+
+
+def _stats(out: dict, t_solve: float) -> dict:
+    return {
         "solver": "ipopt",
         "solver_status": out["statuses"][-1],
         "statuses": out["statuses"],
@@ -202,12 +197,7 @@ def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:
         "outer_iterations": out["outer"],
         "solver_time_s": out["solver_time_s"],
         "python_time_s": max(0.0, t_solve - out["solver_time_s"]),
-        "k": initial.k,
-        "warm_start": warm,
     }
-    return plan_from_solution(
-        problem, solver.po, out, initial, ref_curve, timings, stats, "IPOPT", t_solve
-    )
 
 
 register_method(

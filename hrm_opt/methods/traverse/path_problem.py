@@ -46,7 +46,13 @@ from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.result import Status
 
-__all__ = ["PathOptOptions", "PathOptProblem", "RowGroup", "plan_from_solution"]
+__all__ = [
+    "PathOptOptions",
+    "PathOptProblem",
+    "RowGroup",
+    "plan_from_solution",
+    "solve_path_problem",
+]
 
 
 @dataclass(frozen=True)
@@ -659,4 +665,41 @@ def plan_from_solution(problem, po, out, initial, reference_curve_, timings, sta
         reference=reference_curve_,
         timings=timings,
         stats=stats,
+    )
+
+
+def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_stats) -> PathPlan:
+    """What the optimisers share: warm start, the cached solver, the timed solve, the plan.
+
+    Parameters
+    ----------
+    problem : Problem
+    opts : PathOptOptions subclass
+        With ``warm_start``.
+    seed : int
+    get_solver : callable
+        ``get_solver(problem, initial, opts) -> (solver, built)``; the solver has
+        ``po`` (:class:`PathOptProblem`), ``build_time_s`` and
+        ``solve(x0, reference, opts) -> dict``.
+    label : str
+        Name in messages (``"IPOPT"``, ``"SQP"``).
+    solver_stats : callable
+        ``solver_stats(out, t_solve) -> dict`` of the solver's own statistics.
+    """
+    from hrm_opt.methods.warm_start import initial_path
+
+    initial, ref_curve, timings, error = initial_path(problem, opts.warm_start, seed)
+    if initial is None:
+        return PathPlan(None, Status.INFEASIBLE, f"no reference: {error}", timings=timings)
+    warm = timings.pop("warm_start", opts.warm_start)
+    timings = {k: v for k, v in timings.items() if isinstance(v, int | float)}
+    solver, built = get_solver(problem, initial, opts)
+    timings["build_s"] = solver.build_time_s if built else 0.0
+    t0 = time.perf_counter()
+    out = solver.solve(solver.po.x_from_path(initial), initial, opts)
+    t_solve = time.perf_counter() - t0
+    timings["solve_s"] = t_solve
+    stats = {**solver_stats(out, t_solve), "k": initial.k, "warm_start": warm}
+    return plan_from_solution(
+        problem, solver.po, out, initial, ref_curve, timings, stats, label, t_solve
     )

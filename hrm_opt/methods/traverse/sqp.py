@@ -35,9 +35,11 @@ from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.qp_settings import solver_settings
 from hrm_opt.methods.registry import register_method
-from hrm_opt.methods.traverse.path_problem import PathOptOptions, PathOptProblem, plan_from_solution
-from hrm_opt.methods.warm_start import initial_path
-from hrm_opt.result import Status
+from hrm_opt.methods.traverse.path_problem import (
+    PathOptOptions,
+    PathOptProblem,
+    solve_path_problem,
+)
 
 __all__ = ["SqpOptions", "solve_sqp", "SqpSolver", "available_qp_solvers"]
 
@@ -396,18 +398,13 @@ def solve_sqp(problem, options=None, seed: int = 0) -> PathPlan:
             f"{', '.join(available_qp_solvers())}",
             field="methods.sqp.qp_solver",
         )
-    initial, ref_curve, timings, error = initial_path(problem, opts.warm_start, seed)
-    if initial is None:
-        return PathPlan(None, Status.INFEASIBLE, f"no reference: {error}", timings=timings)
-    warm = timings.pop("warm_start", opts.warm_start)
-    timings = {k: v for k, v in timings.items() if isinstance(v, int | float)}
-    solver, built = get_solver(problem, initial, opts)
-    timings["build_s"] = solver.build_time_s if built else 0.0
-    t0 = time.perf_counter()
-    out = solver.solve(solver.po.x_from_path(initial), initial, opts)
-    t_solve = time.perf_counter() - t0
-    timings["solve_s"] = t_solve
-    stats = {
+    return solve_path_problem(
+        problem, opts, seed, get_solver, "SQP", lambda out, ts: _stats(out, ts, opts)
+    )
+
+
+def _stats(out: dict, t_solve: float, opts: SqpOptions) -> dict:
+    return {
         "solver": f"sqp/{opts.qp_solver}",
         "solver_status": out["message"],
         "iterations": out["iterations"],
@@ -416,12 +413,7 @@ def solve_sqp(problem, options=None, seed: int = 0) -> PathPlan:
         "solver_time_s": out["qp_time_s"],
         "python_time_s": max(0.0, t_solve - out["qp_time_s"]),
         "penalty": out.get("penalty"),
-        "k": initial.k,
-        "warm_start": warm,
     }
-    return plan_from_solution(
-        problem, solver.po, out, initial, ref_curve, timings, stats, "SQP", t_solve
-    )
 
 
 register_method(
