@@ -134,12 +134,7 @@ class CornerClearance:
         self.blocks = [(0, n_e)] + [(s, s + n_l) for s in range(n_e, K, n_l)]
         P = ca.horzcat(*pts).T
         self.points = ca.Function("points", args, [P])
-        inputs = ca.vertcat(*args)
-        self.points_jacobian = ca.Function(
-            f"points_jac_{K}", args, [P, ca.densify(ca.jacobian(ca.vec(P), inputs))]
-        ).expand()
-        v = ca.SX.sym("v", K)
-        self.softmin = ca.Function(f"softmin_{K}", [v], [softmin(v, self.sharpness)])
+        self._args, self._P = args, P
         self._Q = ca.SX.sym("q", K, 3)
         self._rho = ca.SX.sym("rho")
         self._m = ca.SX.sym("m")
@@ -147,6 +142,19 @@ class CornerClearance:
         self._smooth = _smooth_args(L, link_radius, smooth_options)
         self._point_fns: dict = {}
         self._evaluators: dict = {}
+
+    @cached_property
+    def points_jacobian(self) -> ca.Function:
+        """``(t_prev, t_corner, t_next[, f]) -> (Q, d vec(Q) / d inputs)`` (expanded)."""
+        args, P = self._args, self._P
+        J = ca.densify(ca.jacobian(ca.vec(P), ca.vertcat(*args)))
+        return ca.Function(f"points_jac_{self.K}", args, [P, J]).expand()
+
+    @cached_property
+    def softmin(self) -> ca.Function:
+        """``v (K, 1) -> `` the soft minimum of the ``K`` pieces (:func:`softmin`)."""
+        v = ca.SX.sym("v", self.K)
+        return ca.Function(f"softmin_{self.K}", [v], [softmin(v, self.sharpness)])
 
     @property
     def n_inputs(self) -> int:
@@ -195,7 +203,9 @@ class CornerClearance:
         fn = self._sampled.get(key)
         if fn is None:
             Q, rho, m, K = self._Q, self._rho, self._m, self.K
-            sd = ca.vertcat(*[obstacle.signed_distance_casadi(Q[i, :].T) for i in range(K)])
+            p = ca.SX.sym("p", 3)
+            sd1 = ca.Function("sd", [p], [obstacle.signed_distance_casadi(p)])
+            sd = sd1.map(K)(Q.T).T  # the one-point expression at every sample (K, 1)
             fn = ca.Function(f"clear_{obstacle.kind}_{K}", [Q, rho, m], [sd - m - rho])
             self._sampled[key] = fn
         return fn
@@ -454,6 +464,12 @@ class SceneClearance:
         self.calls = 0
         self._analytic = [j for j, o in enumerate(scene.obstacles) if o.analytic]
         self._meshes = [j for j, o in enumerate(scene.obstacles) if not o.analytic]
+
+    def build(self) -> SceneClearance:
+        """Build the numeric functions now (else on first use); returns ``self``."""
+        self._fused(self.mid)
+        self._fused(self.end)
+        return self
 
     def corner(self, t_prev, t_corner, t_next, last: bool = False, threshold: float = 0.0):
         """Clearance of one corner's 3DSE from the nearest obstacle (:class:`CornerValue`).

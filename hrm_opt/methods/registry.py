@@ -226,8 +226,10 @@ def get_method(name: str, kind: str) -> Method:
     BadInputError
         No such method for that kind; the message lists the valid names.
     """
-    _load()
     method = _REGISTRY.get((kind, name))
+    if method is None:  # not registered yet: load the built-ins and plugins, look again
+        _load()
+        method = _REGISTRY.get((kind, name))
     if method is None:
         valid = ", ".join(available_methods(kind))
         raise BadInputError(

@@ -28,7 +28,9 @@ def initial_path(problem, warm_start: str, seed: int):
 
         plan = solve_geometric(problem, None, seed)
         if plan.path is not None:
-            return plan.path, plan.reference, {"warm_start": "geometric", **plan.timings}, None
+            timings = {"warm_start": "geometric", "reference_s": plan.timings.get("reference_s")}
+            timings["warm_start_s"] = plan.timings.get("build_s", 0.0) + plan.solve_time_s
+            return plan.path, plan.reference, timings, None
     ref = reference_curve(problem)
     if not ref.ok:
         return None, None, {"reference_s": time.perf_counter() - t0}, ref.message

@@ -283,7 +283,7 @@ def update_nodes(
 def get_checker(problem) -> SceneClearance:
     """The 3DSE corner clearance of the problem's scene and robot, as numbers."""
     robot = problem.robot
-    return SceneClearance(problem.scene, robot.link_length, robot.link_radius)
+    return SceneClearance(problem.scene, robot.link_length, robot.link_radius).build()
 
 
 def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
@@ -306,7 +306,7 @@ def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
         return PathPlan(None, Status.INFEASIBLE, f"no reference: {ref.message}", timings=timings)
     t0 = time.perf_counter()
     checker = get_checker(problem)
-    timings["samples_s"] = time.perf_counter() - t0
+    timings["build_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     path = discretize(ref.curve, robot.link_length, end=problem.task.goal)
     fixed = int(round(ref.stats.get("straight_entry_m", 0.0) / robot.link_length))

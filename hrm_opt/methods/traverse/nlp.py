@@ -26,6 +26,7 @@ from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.traverse.path_problem import (
     PathOptOptions,
     PathOptProblem,
+    cached_solver,
     solve_path_problem,
 )
 
@@ -162,24 +163,13 @@ class NlpSolver:
         }
 
 
-_CACHE: dict = {}
-
-
-def _problem_key(problem, k: int, options) -> tuple:
-    return (id(problem), problem.content_hash, k, options)
-
-
 def get_solver(problem, initial: NodePath, options: NlpOptions) -> tuple[NlpSolver, bool]:
     """The cached solver for ``(problem, k, options)``; builds it on first use."""
-    key = _problem_key(problem, initial.k, options)
-    if key in _CACHE:
-        return _CACHE[key], False
-    po = PathOptProblem(problem, initial, options.path_options())
-    solver = NlpSolver(po, options)
-    if len(_CACHE) > 16:
-        _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = solver
-    return solver, True
+
+    def build():
+        return NlpSolver(PathOptProblem(problem, initial, options.path_options()), options)
+
+    return cached_solver("nlp", problem, initial, options, build)
 
 
 def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:

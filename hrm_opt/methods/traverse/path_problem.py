@@ -52,6 +52,7 @@ __all__ = [
     "RowGroup",
     "plan_from_solution",
     "solve_path_problem",
+    "cached_solver",
 ]
 
 
@@ -666,6 +667,25 @@ def plan_from_solution(problem, po, out, initial, reference_curve_, timings, sta
         timings=timings,
         stats=stats,
     )
+
+
+_SOLVERS: dict = {}
+
+
+def cached_solver(kind: str, problem, initial: NodePath, key_options, build):
+    """The solver ``build()`` of one problem, node count and options, built once per
+    process (``kind`` keeps the NLP's and the SQP's apart); returns ``(solver, built)``.
+
+    Keyed by the problem object and its content hash, the node count ``k`` and the
+    options that shape the functions."""
+    key = (kind, id(problem), problem.content_hash, initial.k, key_options)
+    if key in _SOLVERS:
+        return _SOLVERS[key], False
+    solver = build()
+    if len(_SOLVERS) > 16:
+        _SOLVERS.pop(next(iter(_SOLVERS)))
+    _SOLVERS[key] = solver
+    return solver, True
 
 
 def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_stats) -> PathPlan:

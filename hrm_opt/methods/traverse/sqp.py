@@ -38,6 +38,7 @@ from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.traverse.path_problem import (
     PathOptOptions,
     PathOptProblem,
+    cached_solver,
     solve_path_problem,
 )
 
@@ -374,19 +375,13 @@ def _l1(f: float, ge: np.ndarray, gi: np.ndarray, mu: float) -> tuple[float, flo
     return f + mu * float(viol.sum()), vmax
 
 
-_CACHE: dict = {}
-
-
 def get_solver(problem, initial, options: SqpOptions) -> tuple[SqpSolver, bool]:
     """The cached solver for ``(problem, k, path options)``."""
-    key = (id(problem), problem.content_hash, initial.k, options.path_options())
-    if key in _CACHE:
-        return _CACHE[key], False
-    solver = SqpSolver(PathOptProblem(problem, initial, options.path_options()))
-    if len(_CACHE) > 16:
-        _CACHE.pop(next(iter(_CACHE)))
-    _CACHE[key] = solver
-    return solver, True
+
+    def build():
+        return SqpSolver(PathOptProblem(problem, initial, options.path_options()))
+
+    return cached_solver("sqp", problem, initial, options.path_options(), build)
 
 
 def solve_sqp(problem, options=None, seed: int = 0) -> PathPlan:
