@@ -1,7 +1,8 @@
 """Brute-force references shared by the 3DSE tests: the sweep of link positions itself.
 
-Sine-rule link positions on a uniform grid of the link angle, with no slide-parameter
-formulas - independent of :mod:`hrm_opt.geometry.envelope` and of the smooth form.
+Sine-rule link positions on a uniform grid of the link angle (the package's own brute
+force, :mod:`hrm_opt.geometry.sweep`), with no slide-parameter formulas - independent of
+:mod:`hrm_opt.geometry.envelope` and of the smooth form.
 """
 
 from __future__ import annotations
@@ -11,19 +12,12 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from hrm_opt.geometry.sweep import _swept_segments
+
 
 def sweep(alpha, L, n):
     """Link positions (rear (n,2), front (n,2)) on a uniform grid of the link angle."""
-    if alpha == 0.0:
-        a = np.linspace(L, 0.0, n)
-        b = L - a
-    else:
-        beta = np.linspace(0.0, alpha, n)
-        a = L * np.sin(alpha - beta) / math.sin(alpha)
-        b = L * np.sin(beta) / math.sin(alpha)
-    rear = np.stack([-a, np.zeros_like(a)], 1)
-    front = b[:, None] * np.array([math.cos(alpha), math.sin(alpha)])
-    return rear, front
+    return _swept_segments(alpha, L, n)
 
 
 def brute_dist(q, rear, front):

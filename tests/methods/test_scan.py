@@ -106,3 +106,29 @@ def test_scan_needs_a_known_mesh_target():
 def test_traverse_methods_are_not_scan_methods(vertical):
     with pytest.raises(BadInputError, match="scan"):
         solve(vertical, "geometric")
+
+
+def test_every_scan_point_has_an_outcome_that_survives_json(results):
+    from hrm_opt.result import Result
+
+    for method, r in results.items():
+        assert len(r.points) == 65, method
+        assert [p.index for p in r.points] == list(range(65))
+        solved = np.all(np.isfinite(r.q), axis=1)
+        for p, ok in zip(r.points, solved, strict=True):
+            assert p.success == bool(ok), (method, p)
+            if ok:  # the certifier's own tip error at that point
+                assert p.position_error_m <= 1e-3
+        back = Result.from_dict(r.to_dict())
+        assert [(p.index, p.status, p.message) for p in back.points] == [
+            (p.index, p.status, p.message) for p in r.points
+        ]
+        assert back.points[0].position_error_m == pytest.approx(r.points[0].position_error_m)
+
+
+def test_scan_certificate_status_is_the_status_enum(vertical, results):
+    from hrm_opt.certify.certifier import certify_scan
+
+    cert = certify_scan(vertical, np.array(results["qp"].q, dtype=float))
+    assert cert.status is Status.SUCCESS and cert.success and cert.message == "certified"
+    assert cert.to_dict()["status"] == "success"

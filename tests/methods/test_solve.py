@@ -142,6 +142,7 @@ SHIPPED = sorted(p.stem for p in (ROOT / "problems").glob("*.toml"))
 
 
 # paper_cylinders and blade_scan_vertical have their own tests (test_methods, test_scan)
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "name", [n for n in SHIPPED if n not in ("paper_cylinders", "blade_scan_vertical")]
 )
