@@ -161,6 +161,7 @@ def bench_envelope(repeats: int) -> list[Measurement]:
 
 
 def bench_clearance(repeats: int) -> list[Measurement]:
+    from hrm_opt.constraints.corner_clearance import SceneClearance
     from hrm_opt.geometry.envelope_prisms import path_clearance
     from hrm_opt.geometry.obstacles import Cylinder
     from hrm_opt.geometry.scene import Scene
@@ -184,7 +185,17 @@ def bench_clearance(repeats: int) -> list[Measurement]:
     scene = Scene(obstacles)
     path_clearance(nodes, L, r, scene)
     times = _time(lambda: path_clearance(nodes, L, r, scene), repeats)
-    return [_stats("clearance", "path clearance, 20 corners x 50 cylinders (coal)", times, 5.0)]
+    out = [_stats("clearance", "path clearance, 20 corners x 50 cylinders (coal prisms)", times)]
+    # the constraint layer's 3DSE clearance, as the geometric method and the heuristic use it
+    t0 = time.perf_counter()
+    sc = SceneClearance(scene, L, r).build()
+    build = time.perf_counter() - t0
+    times = _time(lambda: sc.path(nodes[1:], nodes[1] - nodes[0]), repeats)
+    out.append(
+        _stats("clearance", "path clearance, 20 corners x 50 cylinders (constraint layer)",
+               times, 5.0, build_s=build)
+    )  # fmt: skip
+    return out
 
 
 def bench_methods(repeats: int) -> list[Measurement]:

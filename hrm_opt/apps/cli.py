@@ -146,15 +146,17 @@ def _cmd_solve(args) -> int:
     print(f"method       {result.method}  (seed {result.seed})")
     print(f"status       {result.status.value}")
     print(f"message      {result.message}")
+    scan = problem.task.kind == "scan"
     if result.nodes is not None:
-        print(f"path length  {_mm(result.path_length_m)}  ({len(result.nodes) - 1} links)")
+        count = f"{len(result.nodes)} scan points" if scan else f"{len(result.nodes) - 1} links"
+        print(f"path length  {_mm(result.path_length_m)}  ({count})")
     if cert:
-        where = (
-            f"  ({cert.get('clearance_link')} vs {cert.get('clearance_obstacle')} at "
-            f"d_B = {cert.get('clearance_at'):.3f} m)"
-            if cert.get("clearance_link")
-            else ""
-        )
+        where = ""
+        if cert.get("clearance_link"):
+            at = cert.get("clearance_at")
+            at_text = f"scan point {at:.1f}" if scan else f"d_B = {at:.3f} m"
+            link, obstacle = cert.get("clearance_link"), cert.get("clearance_obstacle")
+            where = f"  ({link} vs {obstacle} at {at_text})"
         print(f"clearance    {_mm(result.min_clearance_m)}{where}")
         print(
             f"max bend     {result.max_bend_deg:.2f} deg (limit {cert.get('bend_limit_deg'):.1f})"

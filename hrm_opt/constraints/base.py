@@ -13,7 +13,7 @@ Its subclass writes the rows once, as a CasADi ``SX`` expression of named inputs
   out), which the geometric method and the heuristics use instead of a second,
   hand-written formula.
 
-Every constraint class is listed in :data:`hrm_opt.constraints.CONSTRAINTS` with an
+Every constraint class has an instance in :func:`hrm_opt.constraints.registry` with an
 example input (:meth:`Constraint.example`); one test checks the Jacobian and the Hessian
 of every one of them against central finite differences.
 """

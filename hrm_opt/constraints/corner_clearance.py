@@ -16,7 +16,7 @@ the last link at which the tip stops), and evaluated two ways, chosen by obstacl
     ``rho``); the row is their soft minimum (a lower bound of the minimum). Conservative
     up to the tangent-plane sag of ``sd`` between samples, which is second order.
 
-*Smooth form* - obstacles given as points (mesh surfaces, and point clouds).
+*Smooth form* - obstacles given as points (mesh surfaces).
     The inner-envelope / outer-envelope / height smooth form ``g``
     (:mod:`hrm_opt.constraints.smooth_envelope`; ``g <= dist(p, 3DSE)``) at obstacle
     points ``p_j``, each with a cover radius ``c_j`` (every obstacle point lies within
@@ -26,9 +26,19 @@ the last link at which the tip stops), and evaluated two ways, chosen by obstacl
     the surface is near the 3DSE; the optimisers take the critical ones as parameters,
     refreshed between outer iterations.
 
-Both are conservative lower bounds of the true clearance (tested against the exact 3DSE
-distance and against each other). :class:`SceneClearance` evaluates the same functions
-numerically against a whole scene for the geometric method and the scan heuristic.
+Both are conservative lower bounds of the clearance of the links' sweep (tested against
+the exact 3DSE distance and against each other). They bound slightly different regions:
+the sampled pieces the swept capsules ``S (+) ball(d_w)`` themselves, the smooth form the
+paper's prism ``Omega x [-d_w, d_w]`` around them (larger by up to ``(sqrt(2) - 1) d_w``
+at its edges), so near the prism's edges the smooth form is the more conservative one.
+
+Known limits of the sampled strategy (pre-existing, kept for the published figures): it
+samples the boundary of ``S``; a convex obstacle's signed distance can be smallest in the
+interior of ``S`` (an obstacle off the corner plane, over the middle of the region), and
+``rho`` covers that only because the default sample gaps are large enough.
+
+:class:`SceneClearance` evaluates the same functions numerically against a whole scene
+for the geometric method and the scan heuristic.
 """
 
 from __future__ import annotations
@@ -120,10 +130,15 @@ class CornerClearance:
         if last:
             u_in, u_out = (tc - tp) / L, (tn - tc) / L
             a_min = corner_rear_range(ca.dot(u_in, u_out), L, fs * L)
+            tip = tc + fs * (tn - tc)
+            # the final link position, from its rear joint a_min behind T_i to the tip,
+            # closes the swept region where the envelope stops
+            rear = tc - a_min * (tc - tp) / ca.sqrt(ca.dot(tc - tp, tc - tp) + 1e-24)
             pts = (
                 envelope_points(tp, tc, tn, L, fr_env, a_min)
                 + segment_points(tp, tc, fr_link)
-                + segment_points(tc, tc + fs * (tn - tc), fr_link)
+                + segment_points(tc, tip, fr_link)
+                + segment_points(rear, tip, fr_link)
             )
             args = [tp, tc, tn, fs]
         else:
@@ -155,11 +170,6 @@ class CornerClearance:
         """``v (K, 1) -> `` the soft minimum of the ``K`` pieces (:func:`softmin`)."""
         v = ca.SX.sym("v", self.K)
         return ca.Function(f"softmin_{self.K}", [v], [softmin(v, self.sharpness)])
-
-    @property
-    def n_inputs(self) -> int:
-        """Scalar inputs of :attr:`points` (9, or 10 with ``f``)."""
-        return 10 if self.last else 9
 
     # ------------------------------------------------------------------ sampled strategy
     def cover_expression(self, Q):
@@ -496,8 +506,13 @@ class SceneClearance:
                 if obs.analytic:
                     continue
                 res = self.surface(nodes3, obs, threshold)
-                if res.value < best.value:
-                    best = CornerValue(res.value, res.point, int(j))
+                value, point = res.value, res.point
+                if value > 0.0 and self._inside(int(j), nodes3[1]):
+                    # clear of the surface but inside the solid: the whole region is in it
+                    value = float(obs.signed_distance(nodes3[1][None])[0]) - self.r
+                    point = nodes3[1]
+                if value < best.value:
+                    best = CornerValue(value, point, int(j))
         return best
 
     def _fused(self, cc: CornerClearance) -> Evaluator:
@@ -518,6 +533,15 @@ class SceneClearance:
             return ca.Function("scene_pieces", [*args, m], [Q, rho, V]).expand()
 
         return cc.evaluator(key, build)
+
+    def _inside(self, j: int, point: np.ndarray) -> bool:
+        """Whether a point lies inside mesh ``j``'s solid (a surface bound alone does not
+        see a region buried in a closed mesh; the region is connected, so one of its
+        points decides)."""
+        lo, hi = self.scene.aabb_lower[j], self.scene.aabb_upper[j]
+        if np.any(point < lo) or np.any(point > hi):
+            return False
+        return bool(self.scene.obstacles[j].signed_distance(point[None])[0] < 0.0)
 
     def surface(self, nodes3: np.ndarray, obstacle, threshold: float) -> SurfaceBound:
         """Smooth-form clearance of a mesh's refined surface from the corner ``nodes3``."""

@@ -184,7 +184,6 @@ def _load() -> None:
     global _LOADED
     if _LOADED:
         return
-    _LOADED = True
     for module in BUILTIN_MODULES:
         importlib.import_module(module)
     extra = [m.strip() for m in os.environ.get("HRM_OPT_METHODS", "").split(",") if m.strip()]
@@ -205,6 +204,7 @@ def _load() -> None:
                 log.exception("method plugin %s failed to load", ep.name)
     except Exception:  # pragma: no cover - metadata unavailable
         pass
+    _LOADED = True  # only once everything loaded: a failing plugin is retried (and reported)
 
 
 def registered_methods(kind: str | None = None) -> list[Method]:

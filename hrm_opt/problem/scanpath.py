@@ -14,9 +14,9 @@ surface) and the viewed surface point ``q_k``.
 Meshes are plain ``vertices (V, 3)`` [m] / ``faces (F, 3)`` arrays in world coordinates,
 e.g. ``trimesh.load(path)`` (the committed ``problems/meshes/blade_row_*.stl`` are
 already in world coordinates) or ``obstacle.triangles()`` of a posed
-:class:`~hrm_opt.geometry.scene.Mesh`. Ray casting and closest points are exact, vectorised numpy
-(:func:`ray_first_hits`, :func:`closest_points`): trimesh's own queries need the optional
-``rtree`` package, which is not a dependency of hrm_opt.
+:class:`~hrm_opt.geometry.obstacles.Mesh`. Ray casting and closest points are exact,
+vectorised numpy (:func:`ray_first_hits`, :func:`closest_points`): trimesh's own queries
+need the optional ``rtree`` package, which is not a dependency of hrm_opt.
 
 Normals
     ``normals="smooth"`` (the default) interpolates corner normals over the hit triangle

@@ -181,3 +181,39 @@ def test_path_clearance_is_the_smallest_corner_clearance():
     each = [sc.corner(P[i - 1], P[i], P[i + 1], last=i == len(P) - 2).value
             for i in range(1, len(P) - 1)]  # fmt: skip
     assert whole.value == pytest.approx(min(each), abs=0)
+
+
+def test_a_corner_buried_inside_a_closed_mesh_is_not_clear():
+    big = Box.make("hall", [0.0, 0.0, 0.0], [1.0, 1.0, 1.0])
+    mesh = _as_mesh(big)
+    nodes = np.array([[-L, 0.0, 0.0], [0.0, 0.0, 0.0], [L * 0.8, L * 0.6, 0.0]])
+    sc = SceneClearance(Scene([mesh]), L, R)
+    got = sc.corner(*nodes, threshold=0.003)
+    assert got.value < -0.4  # about the depth of the corner node, minus d_w
+    # the same box analytically agrees on the sign
+    assert SceneClearance(Scene([big]), L, R).corner(*nodes).value < -0.4
+
+
+def test_the_last_corner_samples_its_final_link_position():
+    """The tip stops early on the last link: the final link position closes the swept
+    region, and an obstacle next to it must show in the clearance."""
+    alpha, f = math.radians(60.0), 0.3
+    tp, tc = np.array([-L, 0.0, 0.0]), np.zeros(3)
+    tn = L * np.array([math.cos(alpha), math.sin(alpha), 0.0])
+    sc = SceneClearance(Scene([]), L, R)
+    cc = sc.end
+    Q, _ = cc.sample(tp, tc, tn, f)
+    # the final link runs from its rear joint a_min behind T_i to the tip
+    tip = tc + f * (tn - tc)
+    b = f * L
+    a_min = -b * math.cos(alpha) + math.sqrt(L**2 - (b * math.sin(alpha)) ** 2)
+    rear = tc - a_min * np.array([1.0, 0.0, 0.0])
+    mid = 0.5 * (rear + tip)
+    assert np.linalg.norm(Q - mid, axis=1).min() < 1e-3 * L
+    # a ball 5 mm beyond the final link's capsule, on its free side
+    normal = np.array([-(tip - rear)[1], (tip - rear)[0], 0.0])
+    normal /= np.linalg.norm(normal)
+    ball = Sphere.make("b", mid - normal * (R + 0.005 + 0.01), 0.01)
+    _, rho = cc.sample(tp, tc, tn, f)
+    pieces = np.asarray(cc.pieces(ball)(Q, float(rho[0]), R), dtype=float).ravel()
+    assert pieces.min() <= 0.005 + 1e-9  # the row sees the 5 mm (up to rho below it)

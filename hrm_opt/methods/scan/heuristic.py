@@ -36,7 +36,7 @@ class HeuristicScan:
         self.margin = options.margin
         self.check = options.collision_check and len(problem.scene) > 0
         t0 = time.perf_counter()
-        self.clearance = SceneClearance(problem.scene, robot.link_length, robot.link_radius)
+        self.clearance = SceneClearance(problem.scene, robot.link_length, robot.link_radius).build()
         self.build_time_s = time.perf_counter() - t0
         base = robot.base_placement()
         self.heading = np.asarray(base.rotation)[:, 0]

@@ -174,17 +174,16 @@ class QpIk(IkBase):
         return self.result(q, target, axis, it, t0, f"QP IK: {msg}")
 
 
-_NODE_JAC: dict = {}
-
-
 def _node_jacobian(kin, nq: int) -> ca.Function:
-    """``q -> d vec_rowmajor(nodes) / dq`` (3 (N+1) x nq), built once per kinematics."""
-    key = id(kin)
-    if key not in _NODE_JAC:
+    """``q -> d vec_rowmajor(nodes) / dq`` (3 (N+1) x nq), built once per kinematics object
+    (kept on it, so it lives and dies with the robot)."""
+    fn = getattr(kin, "_node_jacobian", None)
+    if fn is None:
         q = ca.SX.sym("q", nq)
         nodes = kin.nodes_fn(q)
-        _NODE_JAC[key] = ca.Function("node_jac", [q], [ca.jacobian(ca.vec(nodes.T), q)])
-    return _NODE_JAC[key]
+        fn = ca.Function("node_jac", [q], [ca.jacobian(ca.vec(nodes.T), q)])
+        kin._node_jacobian = fn
+    return fn
 
 
 def solve_qp_scan(problem, options: ScanOptions, seed: int = 0):

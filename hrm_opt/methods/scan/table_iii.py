@@ -33,10 +33,10 @@ def table_iii(
 ) -> list[dict]:
     """The paper's Table III grid for ``method`` in ``{"heuristic", "nlp", "qp"}``.
 
-    The targets are those of :func:`hrm_opt.methods.scan.serpentine.table_iii` (reachable tips of
-    random configurations whose every bend is within the limit, seeded), solved from the
+    The targets are those of :func:`heuristic_table_iii` (reachable tips of random
+    configurations whose every bend is within the limit, seeded), solved from the
     straight arm without obstacles, position only; the tolerance ``D`` [m] is the tip
-    tolerance of the solve. Rows as :func:`hrm_opt.methods.scan.table_row`.
+    tolerance of the solve. Rows as :func:`table_row`.
 
     Parameters
     ----------

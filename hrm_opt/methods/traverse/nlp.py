@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -65,10 +65,6 @@ class NlpOptions(PathOptOptions):
         super().__post_init__()
         if self.warm_start not in ("geometric", "reference"):
             raise BadInputError("must be 'geometric' or 'reference'", field="warm_start")
-
-    def path_options(self) -> PathOptOptions:
-        fields = {k: v for k, v in asdict(self).items() if k in PathOptOptions.__dataclass_fields__}
-        return PathOptOptions(**fields)
 
 
 class NlpSolver:

@@ -116,6 +116,11 @@ class PathOptOptions:
     mesh_points: int = 16
     mesh_band: float = 0.02
 
+    def path_options(self) -> PathOptOptions:
+        """Only the fields of :class:`PathOptOptions` (what shapes the problem's functions;
+        a method's options subclass adds its solver's)."""
+        return PathOptOptions(**{f: getattr(self, f) for f in PathOptOptions.__dataclass_fields__})
+
     def __post_init__(self) -> None:
         if not (math.isfinite(self.margin) and self.margin >= 0):
             raise BadInputError(f"must be >= 0, got {self.margin}", field="margin")

@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -96,10 +96,6 @@ class SqpOptions(PathOptOptions):
         super().__post_init__()
         if self.warm_start not in ("geometric", "reference"):
             raise BadInputError("must be 'geometric' or 'reference'", field="warm_start")
-
-    def path_options(self) -> PathOptOptions:
-        names = PathOptOptions.__dataclass_fields__
-        return PathOptOptions(**{k: v for k, v in asdict(self).items() if k in names})
 
 
 class SqpSolver:
