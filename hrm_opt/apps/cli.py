@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
+import threading
+import time
 from collections.abc import Callable
 
 from hrm_opt._version import __version__
@@ -134,7 +137,8 @@ def _cmd_solve(args) -> int:
         raise BadInputError("--csv, --npz and --rate need --timing", field="--timing")
     if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
         raise BadInputError(f"must be a positive number of Hz, got {args.rate}", field="--rate")
-    result = solve(problem, args.method, seed=args.seed, options=options)
+    with _BuildLog():
+        result = solve(problem, args.method, seed=args.seed, options=options)
     timed = None
     if args.timing and result.success:
         from hrm_opt.timing.parametrize import TimingOptions, time_parametrize
@@ -163,12 +167,7 @@ def _cmd_solve(args) -> int:
         )
         print(f"tip error    {_mm(cert.get('tip_error_m'))}")
         print(f"deviation    {_mm(cert.get('deviation_m'))}")
-    times = ", ".join(
-        f"{k} {v * 1000:.1f} ms"
-        for k, v in result.timings.items()
-        if isinstance(v, int | float) and k != "solve_s"
-    )
-    print(f"solve time   {result.solve_time_s * 1000:.1f} ms  ({times})")
+    print(f"time         {format_timings(result.timings)}")
     if timed is not None:
         state = timed.message if timed.success else f"{timed.status}: {timed.message}"
         print(f"timing       {state}")
@@ -185,6 +184,97 @@ def _cmd_solve(args) -> int:
         result.save(args.json)
         print(f"result       {args.json}")
     return EXIT_OK if result.success else EXIT_FAILED
+
+
+#: The phases of a result's timings, in the order they happen, with their labels.
+PHASES = (
+    ("build_s", "build"),
+    ("reference_s", "reference"),
+    ("warm_start_s", "warm start"),
+    ("solve_s", "solve"),
+    ("certify_s", "certify"),
+)
+
+
+def format_timings(timings: dict) -> str:
+    """``"total 812 ms = build 0 ms + reference 52 ms + ... + certify 85 ms"``: every
+    phase apart, in milliseconds (``build 0 ms (cached)`` when nothing was built)."""
+    parts = []
+    for key, label in PHASES:
+        v = timings.get(key)
+        if isinstance(v, int | float):
+            text = f"{label} {v * 1000:.0f} ms"
+            if key == "build_s" and v == 0:
+                text += " (cached)"
+            parts.append(text)
+    total = timings.get("total_s")
+    head = f"total {total * 1000:.0f} ms = " if isinstance(total, int | float) else ""
+    return head + " + ".join(parts)
+
+
+class _BuildLog(logging.Handler):
+    """While a command runs: the library's build announcements (logger ``hrm_opt.cache``,
+    level INFO) as lines on stderr, and on a terminal a phase line with the elapsed
+    seconds once a build has taken 2 s."""
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.phase, self.t_phase = "", time.perf_counter()
+        self.stop = threading.Event()
+        self.tty = sys.stderr.isatty()
+
+    def __enter__(self):
+        log = logging.getLogger("hrm_opt.cache")
+        self.saved_level = log.level
+        log.addHandler(self)
+        log.setLevel(logging.INFO)
+        if self.tty:
+            threading.Thread(target=self._spin, daemon=True).start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        log = logging.getLogger("hrm_opt.cache")
+        log.removeHandler(self)
+        log.setLevel(self.saved_level)
+        if self.tty:
+            print("\r\033[K", end="", file=sys.stderr, flush=True)
+
+    def emit(self, record):
+        msg = record.getMessage()
+        print(("\r\033[K" if self.tty else "") + msg, file=sys.stderr, flush=True)
+        self.phase = (
+            msg[len("building ") :].split(" (first use")[0] if msg.startswith("building") else ""
+        )
+        self.t_phase = time.perf_counter()
+
+    def _spin(self):
+        while not self.stop.wait(0.5):
+            dt = time.perf_counter() - self.t_phase
+            if dt >= 2.0 and self.phase:
+                print(f"\r\033[K  building {self.phase} ... {dt:.0f} s", end="",
+                      file=sys.stderr, flush=True)  # fmt: skip
+
+
+# ---------------------------------------------------------------- cache
+def _cmd_cache(args) -> int:
+    from hrm_opt.cache import cache_info, clear_cache
+
+    if args.cache_command == "clear":
+        n = clear_cache()
+        info = cache_info()
+        where = info.folder if info.folder is not None else "(the cache is off)"
+        print(f"removed      {n} entries from {where}")
+        return EXIT_OK
+    info = cache_info()
+    if info.folder is None:
+        print("cache        off (HRM_OPT_CACHE=off)")
+        return EXIT_OK
+    state = "" if info.folder.is_dir() else "  (does not exist yet)"
+    print(f"folder       {info.folder}{state}")
+    print(f"entries      {info.entries}")
+    print(f"size         {info.size_bytes / 1e6:.1f} MB")
+    return EXIT_OK
 
 
 # ---------------------------------------------------------------- problems, methods
@@ -430,6 +520,12 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--animate", action="store_true", help="animate the first success")
     view.add_argument("--no-wait", action="store_true", help=argparse.SUPPRESS)
     view.set_defaults(func=_cmd_view)
+
+    cache = sub.add_parser("cache", help="the disk cache of built optimiser functions")
+    cache_sub = cache.add_subparsers(dest="cache_command", parser_class=_Parser)
+    cache.set_defaults(func=lambda args: _help(cache))
+    cache_sub.add_parser("info", help="folder, entries and size").set_defaults(func=_cmd_cache)
+    cache_sub.add_parser("clear", help="remove every entry").set_defaults(func=_cmd_cache)
 
     bench = sub.add_parser("bench", help="measure the speed targets (medians with spread)")
     bench.add_argument("--quick", action="store_true", help="3 repeats instead of 11")

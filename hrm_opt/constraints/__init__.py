@@ -68,7 +68,7 @@ def registry() -> list:
     rows = [
         LinkLength(L),
         Bend(L, math.cos(math.radians(60.0))),
-        GoalReach(L, 0.0025),
+        GoalReach(L),
         SmoothEnvelope(L, r),
         *(CornerRow(mid, o) for o in obstacles),
         CornerRow(last, obstacles[2]),

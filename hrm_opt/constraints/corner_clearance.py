@@ -67,6 +67,7 @@ __all__ = [
     "surface_clearance",
     "region_reach",
     "corner_clearance",
+    "slot_count",
 ]
 
 
@@ -206,29 +207,119 @@ class CornerClearance:
             ev = self._evaluators[key] = Evaluator(build())
         return ev
 
-    def pieces(self, obstacle) -> ca.Function:
-        """``(Q (K, 3), rho, m) -> sd(x_k) - m - rho (K, 1)`` [m] for an analytic obstacle
-        (built once per obstacle geometry, :attr:`Obstacle.content_key`)."""
-        key = ("pieces", obstacle.content_key)
+    def pieces(self, kind) -> ca.Function:
+        """``(Q (K, 3), rho, m, theta) -> sd(x_k; theta) - m - rho (K, 1)`` [m] for an
+        analytic obstacle type ``kind`` (an :class:`~hrm_opt.geometry.obstacles.Obstacle`
+        subclass or instance) whose shape and pose are the parameters ``theta``
+        (:meth:`~hrm_opt.geometry.obstacles.Obstacle.params`): built once per type, it
+        serves every obstacle of that type."""
+        cls = kind if isinstance(kind, type) else type(kind)
+        key = ("pieces", cls.__name__)
         fn = self._sampled.get(key)
         if fn is None:
             Q, rho, m, K = self._Q, self._rho, self._m, self.K
             p = ca.SX.sym("p", 3)
-            sd1 = ca.Function("sd", [p], [obstacle.signed_distance_casadi(p)])
-            sd = sd1.map(K)(Q.T).T  # the one-point expression at every sample (K, 1)
-            fn = ca.Function(f"clear_{obstacle.kind}_{K}", [Q, rho, m], [sd - m - rho])
+            theta = ca.SX.sym("theta", cls.N_PARAMS)
+            sd1 = ca.Function("sd", [p, theta], [cls.signed_distance_param(p, theta)])
+            # the one-point expression at every sample (K, 1), the same parameters
+            sd = sd1.map(K, [False, True], [False])(Q.T, theta).T
+            fn = ca.Function(f"clear_{cls.kind}_{K}", [Q, rho, m, theta], [sd - m - rho])
             self._sampled[key] = fn
         return fn
 
-    def pieces_gradient(self, obstacle) -> ca.Function:
-        """``(Q, rho, m) -> (pieces (K, 1), d piece_k / d x_k (K, 3))`` (expanded)."""
-        key = ("gradient", obstacle.content_key)
+    def node_pieces(self, kind) -> ca.Function:
+        """``(t_prev, t_corner, t_next[, f], rho, m, theta) -> pieces (K, 1)`` [m]: the
+        samples of the corner (:attr:`points`) against an analytic obstacle type
+        (:meth:`pieces`), as one function of the nodes."""
+        cls = kind if isinstance(kind, type) else type(kind)
+        key = ("node_pieces", cls.__name__)
+        fn = self._sampled.get(key)
+        if fn is None:
+            args = [ca.SX.sym(a, 3) for a in ("t_prev", "t_corner", "t_next")]
+            if self.last:
+                args.append(ca.SX.sym("f"))
+            rho, m = ca.SX.sym("rho"), ca.SX.sym("m")
+            theta = ca.SX.sym("theta", cls.N_PARAMS)
+            val = self.pieces(cls)(self.points(*args), rho, m, theta)
+            fn = ca.Function(f"node_{cls.kind}_{self.K}", [*args, rho, m, theta], [val])
+            self._sampled[key] = fn
+        return fn
+
+    def row(self, kind) -> ca.Function:
+        """``(t_prev, t_corner, t_next[, f], rho, m, theta) -> softmin(pieces)`` [m]: the
+        corner's clearance row against an analytic obstacle type."""
+        cls = kind if isinstance(kind, type) else type(kind)
+        key = ("row", cls.__name__)
+        fn = self._sampled.get(key)
+        if fn is None:
+            pieces = self.node_pieces(cls)
+            args = [ca.SX.sym(f"a{i}", pieces.sparsity_in(i)) for i in range(pieces.n_in())]
+            fn = ca.Function(f"row_{cls.kind}_{self.K}", args, [self.softmin(pieces(*args))])
+            self._sampled[key] = fn
+        return fn
+
+    def point_row(self, n: int) -> ca.Function:
+        """``(t_prev, t_corner, t_next, P (3, n), cover, active, m) -> softmin`` [m]: the
+        corner's clearance row against ``n`` obstacle points (smooth form)."""
+        key = ("point_row", n)
+        fn = self._sampled.get(key)
+        if fn is None:
+            pieces = self.point_pieces(n)
+            args = [ca.SX.sym(f"a{i}", pieces.sparsity_in(i)) for i in range(pieces.n_in())]
+            v = ca.SX.sym("v", n)
+            smin = ca.Function(f"softmin_{n}", [v], [softmin(v, self.sharpness)])
+            fn = ca.Function(f"point_row_{n}", args, [smin(pieces(*args))])
+            self._sampled[key] = fn
+        return fn
+
+    def row_derivatives(self, kind) -> tuple[ca.Function, ca.Function]:
+        """Exact derivatives of :meth:`row` (analytic ``kind``) or :meth:`point_row`
+        (``kind`` an int, the number of points) with respect to the node inputs ``z``
+        (``t_prev, t_corner, t_next`` and, for :meth:`row` at the last corner, ``f``;
+        ``nz`` = 9 or 10), by CasADi's AD of the one row.
+
+        Returns ``(gradient, hessian)``: ``(row inputs) -> d row / d z (nz, 1)`` and
+        ``(row inputs, lam) -> lam * d2 row / d z2`` as the ``nz (nz + 1) / 2`` entries of
+        its upper triangle, row by row. Built once per corner kind and obstacle type; the
+        path problem maps them over its rows, so a problem's derivatives cost one small
+        Hessian per row, never a symbolic Hessian of the whole problem. (A chain-rule
+        composition through the samples, ``sum_k w_k J_k' (S_k - s g_k g_k') J_k + ...``,
+        was measured: 8 % fewer operations and no faster, so AD it is.)"""
+        if isinstance(kind, int):
+            key, row, n_z = ("row_derivatives", kind), self.point_row(kind), 3
+        else:
+            cls = kind if isinstance(kind, type) else type(kind)
+            key, row = ("row_derivatives", cls.__name__), self.row(cls)
+            n_z = 4 if self.last else 3
+        fns = self._sampled.get(key)
+        if fns is None:
+            args = [ca.SX.sym(f"a{i}", row.sparsity_in(i)) for i in range(row.n_in())]
+            z = ca.vertcat(*args[:n_z])
+            nz = z.shape[0]
+            v = row(*args)
+            lam = ca.SX.sym("lam")
+            H = ca.hessian(v, z)[0]
+            tri = ca.vertcat(*[H[a, b] for a in range(nz) for b in range(a, nz)])
+            name = row.name()
+            fns = self._sampled[key] = (
+                ca.Function(f"{name}_grad", args, [ca.densify(ca.gradient(v, z))]),
+                ca.Function(f"{name}_hess", [*args, lam], [ca.densify(lam * tri)]),
+            )
+        return fns
+
+    def pieces_gradient(self, kind) -> ca.Function:
+        """``(Q, rho, m, theta) -> (pieces (K, 1), d piece_k / d x_k (K, 3))`` (expanded)."""
+        cls = kind if isinstance(kind, type) else type(kind)
+        key = ("gradient", cls.__name__)
         fn = self._sampled.get(key)
         if fn is None:
             Q, rho, m, K = self._Q, self._rho, self._m, self.K
-            vals = self.pieces(obstacle)(Q, rho, m)
+            theta = ca.SX.sym("theta", cls.N_PARAMS)
+            vals = self.pieces(cls)(Q, rho, m, theta)
             grads = ca.horzcat(*[ca.gradient(vals[i], Q[i, :].T) for i in range(K)]).T
-            fn = ca.Function(f"clear_grad_{K}", [Q, rho, m], [vals, ca.densify(grads)]).expand()
+            fn = ca.Function(
+                f"clear_grad_{cls.kind}_{K}", [Q, rho, m, theta], [vals, ca.densify(grads)]
+            ).expand()
             self._sampled[key] = fn
         return fn
 
@@ -438,6 +529,11 @@ def corner_clearance(link_length: float, link_radius: float, **kw) -> CornerClea
     return cc
 
 
+def slot_count(n: int) -> int:
+    """Slots for ``n`` obstacles of a type: the next power of two (0 for none)."""
+    return 0 if n <= 0 else 1 << (int(n) - 1).bit_length()
+
+
 class SceneClearance:
     """The 3DSE corner clearance against a scene, as numbers (geometric, scan heuristic).
 
@@ -472,8 +568,23 @@ class SceneClearance:
         self.mid = corner_clearance(link_length, link_radius, **kw)
         self.end = corner_clearance(link_length, link_radius, last=True, **kw)
         self.calls = 0
-        self._analytic = [j for j, o in enumerate(scene.obstacles) if o.analytic]
         self._meshes = [j for j, o in enumerate(scene.obstacles) if not o.analytic]
+        # analytic obstacles in slots per type (counts rounded up to a power of two, so
+        # scenes of similar size share the functions); unused slots hold far obstacles
+        by_type: dict = {}
+        for j, o in enumerate(scene.obstacles):
+            if o.analytic:
+                by_type.setdefault(type(o), []).append(j)
+        self._slots, self._thetas, self._analytic = [], [], []
+        for cls in sorted(by_type, key=lambda c: c.kind):
+            ids = by_type[cls]
+            n = slot_count(len(ids))
+            theta = np.tile(cls.far_params()[:, None], (1, n))
+            for s, j in enumerate(ids):
+                theta[:, s] = scene.obstacles[j].params()
+            self._slots.append((cls, n, ids))
+            self._thetas.append(theta)
+            self._analytic += ids + [-1] * (n - len(ids))
 
     def build(self) -> SceneClearance:
         """Build the numeric functions now (else on first use); returns ``self``."""
@@ -491,12 +602,12 @@ class SceneClearance:
         self.calls += 1
         cc = self.end if last else self.mid
         args = [t_prev, t_corner, t_next] + ([1.0] if last else [])
-        Q, rho, V = self._fused(cc)(*args, self.r)
+        Q, rho, V = self._fused(cc)(*args, self.r, *self._thetas)
         V = V.reshape(cc.K, -1)
         best = CornerValue(math.inf, None, -1)
         if V.size:
-            k, j = np.unravel_index(int(np.argmin(V)), V.shape)
-            best = CornerValue(float(V[k, j]), Q[k], int(self._analytic[j]))
+            k, s = np.unravel_index(int(np.argmin(V)), V.shape)
+            best = CornerValue(float(V[k, s]), Q[k], int(self._analytic[s]))
         if self._meshes:
             lo, hi = Q.min(axis=0), Q.max(axis=0)
             near = self.scene.nearby_aabb(lo, hi, self.r + self.reach)
@@ -516,10 +627,11 @@ class SceneClearance:
         return best
 
     def _fused(self, cc: CornerClearance) -> Evaluator:
-        """``(nodes[, f], m) -> [Q, rho, pieces (K, n_analytic)]``: the samples, their cover
-        and the pieces of every analytic obstacle of the scene, in one call (built from
-        :meth:`CornerClearance.pieces`, once per scene geometry)."""
-        key = ("scene", tuple(self.scene.obstacles[j].content_key for j in self._analytic))
+        """``(nodes[, f], m, theta_1 .. theta_T) -> [Q, rho, pieces (K, slots)]``: the
+        samples, their cover and the pieces of up to ``slots`` obstacles of each analytic
+        type present, in one call (:meth:`CornerClearance.pieces`; built once per robot and
+        slot counts, whatever the obstacles)."""
+        key = ("scene", tuple((cls.__name__, n) for cls, n, _ in self._slots))
 
         def build():
             args = [ca.SX.sym(n, 3) for n in ("tp", "tc", "tn")]
@@ -528,9 +640,14 @@ class SceneClearance:
             m = ca.SX.sym("m")
             Q = cc.points(*args)
             rho = cc.cover_expression(Q)
-            cols = [cc.pieces(self.scene.obstacles[j])(Q, rho, m) for j in self._analytic]
+            thetas, cols = [], []
+            for cls, n, _ in self._slots:
+                th = ca.SX.sym(f"theta_{cls.kind}", cls.N_PARAMS, n)
+                thetas.append(th)
+                piece = cc.pieces(cls)
+                cols += [piece(Q, rho, m, th[:, s]) for s in range(n)]
             V = ca.horzcat(*cols) if cols else ca.SX(cc.K, 0)
-            return ca.Function("scene_pieces", [*args, m], [Q, rho, V]).expand()
+            return ca.Function("scene_pieces", [*args, m, *thetas], [Q, rho, V])
 
         return cc.evaluator(key, build)
 
@@ -587,12 +704,11 @@ class CornerRow(Constraint):
             *((Arg("f", (1, 1), "-"),) if corner.last else ()),
             Arg("rho", (1, 1)),
             Arg("m", (1, 1)),
+            Arg("theta", (type(obstacle).N_PARAMS, 1)),
         )
 
     def expression(self, *s):
-        n = 4 if self.corner.last else 3
-        Q = self.corner.points(*s[:n])
-        return self.corner.softmin(self.corner.pieces(self.obstacle)(Q, s[n], s[n + 1]))
+        return self.corner.row(self.obstacle)(*s)
 
     def example(self, rng):
         L = self.corner.L
@@ -600,7 +716,7 @@ class CornerRow(Constraint):
         tp = np.array([-L, 0.0, 0.0])
         tn = L * np.array([math.cos(a), math.sin(a), 0.0])
         out = [tp, np.zeros(3), tn] + ([np.array([0.7])] if self.corner.last else [])
-        return out + [np.array([1e-3]), np.array([self.corner.r + 0.003])]
+        return out + [np.array([1e-3]), np.array([self.corner.r + 0.003]), self.obstacle.params()]
 
 
 class CornerPointRow(Constraint):

@@ -94,14 +94,12 @@ class GoalReach(Constraint):
     """``(tol^2 - |T_{k-1} + f (T_k - T_{k-1}) - g|^2) / L^2 >= 0`` [-].
 
     Inputs ``t_prev`` (``T_{k-1}``), ``t_last`` (``T_k``), ``f`` (where on the last link
-    the tip stops, [-]) and the goal ``g`` [m].
+    the tip stops, [-]), the goal ``g`` [m] and the tip tolerance ``tol`` [m].
 
     Parameters
     ----------
     link_length : float
         ``L`` [m].
-    tolerance : float
-        Tip tolerance at the goal [m].
     """
 
     name = "goal"
@@ -111,21 +109,22 @@ class GoalReach(Constraint):
         Arg("t_last", (3, 1)),
         Arg("f", (1, 1), "-"),
         Arg("goal", (3, 1)),
+        Arg("tol", (1, 1)),
     )
 
-    def __init__(self, link_length: float, tolerance: float):
+    def __init__(self, link_length: float):
         self.L = _positive(link_length, "link_length")
-        self.tol = _positive(tolerance, "goal_tolerance")
 
-    def expression(self, t_prev, t_last, f, goal):
+    def expression(self, t_prev, t_last, f, goal, tol):
         tip = t_prev + f * (t_last - t_prev)
         e = tip - goal
-        return (self.tol**2 - ca.dot(e, e)) / self.L**2
+        return (tol**2 - ca.dot(e, e)) / self.L**2
 
     def example(self, rng):
         a = rng.normal(size=3)
         b = a + self.L * _unit(rng.normal(size=3))
-        return [a, b, np.array([rng.uniform(0.1, 1.0)]), b + 0.01 * rng.normal(size=3)]
+        f = np.array([rng.uniform(0.1, 1.0)])
+        return [a, b, f, b + 0.01 * rng.normal(size=3), np.array([0.0025])]
 
 
 def _unit(v):

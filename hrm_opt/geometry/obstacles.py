@@ -99,13 +99,46 @@ class Obstacle:
     def _sd_local(self, p: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def signed_distance_casadi(self, p):
-        """Signed distance of a CasADi 3-vector ``p`` [m] as a CasADi expression."""
-        local = ca.mtimes(ca.DM(self.rotation).T, p - ca.DM(self.position))
-        return self._sd_casadi_local(local)
+    #: number of values of :meth:`params`: position (3), rotation (9, column-major),
+    #: then the type's sizes (:meth:`_sizes`)
+    N_PARAMS = 12
 
-    def _sd_casadi_local(self, p):  # pragma: no cover - abstract
+    def params(self) -> np.ndarray:
+        """The shape and pose as one vector ``(N_PARAMS,)`` [m]: what
+        :meth:`signed_distance_param` takes, so one CasADi function serves every obstacle
+        of a type (obstacles become parameters, functions are built once)."""
+        return np.concatenate(
+            [self.position, np.asarray(self.rotation).reshape(-1, order="F"), self._sizes()]
+        )
+
+    def _sizes(self) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    @classmethod
+    def signed_distance_param(cls, p, theta):
+        """Signed distance of a CasADi 3-vector ``p`` [m] to the obstacle of this type whose
+        :meth:`params` are ``theta`` (CasADi symbols or numbers)."""
+        R = ca.reshape(theta[3:12], 3, 3)
+        local = ca.mtimes(R.T, p - theta[0:3])
+        return cls._sd_param_local(local, theta[12:])
+
+    @classmethod
+    def _sd_param_local(cls, p, sizes):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @classmethod
+    def far_params(cls) -> np.ndarray:
+        """Parameters of a small obstacle of this type 1 km away (an unused slot)."""
+        theta = np.zeros(cls.N_PARAMS)
+        theta[0] = 1e3
+        theta[3:12] = np.eye(3).reshape(-1, order="F")
+        theta[12:] = 1e-3
+        return theta
+
+    def signed_distance_casadi(self, p):
+        """Signed distance of a CasADi 3-vector ``p`` [m] as a CasADi expression (this
+        obstacle's :meth:`params` as constants)."""
+        return self.signed_distance_param(p, ca.DM(self.params()))
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """World axis-aligned bounding box ``(lower (3,), upper (3,))`` [m]."""
@@ -188,8 +221,14 @@ class Sphere(Obstacle):
     def _sd_local(self, p):
         return np.linalg.norm(p, axis=1) - self.radius
 
-    def _sd_casadi_local(self, p):
-        return _sqrt_eps(ca.sumsqr(p)) - self.radius
+    N_PARAMS = 13
+
+    def _sizes(self):
+        return np.array([self.radius])
+
+    @classmethod
+    def _sd_param_local(cls, p, sizes):
+        return _sqrt_eps(ca.sumsqr(p)) - sizes[0]
 
     def _local_triangles(self, resolution):
         return _uv_sphere(self.radius, resolution)
@@ -235,9 +274,16 @@ class Capsule(Obstacle):
         d[:, 2] -= z
         return np.linalg.norm(d, axis=1) - self.radius
 
-    def _sd_casadi_local(self, p):
-        z = ca.fmin(ca.fmax(p[2], -self.length / 2), self.length / 2)
-        return _sqrt_eps(p[0] ** 2 + p[1] ** 2 + (p[2] - z) ** 2) - self.radius
+    N_PARAMS = 14
+
+    def _sizes(self):
+        return np.array([self.radius, self.length])
+
+    @classmethod
+    def _sd_param_local(cls, p, sizes):
+        radius, half = sizes[0], sizes[1] / 2
+        z = ca.fmin(ca.fmax(p[2], -half), half)
+        return _sqrt_eps(p[0] ** 2 + p[1] ** 2 + (p[2] - z) ** 2) - radius
 
     def _local_triangles(self, resolution):
         v, f = _uv_sphere(self.radius, resolution)
@@ -295,9 +341,15 @@ class Cylinder(Obstacle):
         outside = np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0))
         return outside + np.minimum(np.maximum(dr, dz), 0.0)
 
-    def _sd_casadi_local(self, p):
-        dr = _sqrt_eps(p[0] ** 2 + p[1] ** 2) - self.radius
-        dz = _sqrt_eps(p[2] ** 2) - self.length / 2
+    N_PARAMS = 14
+
+    def _sizes(self):
+        return np.array([self.radius, self.length])
+
+    @classmethod
+    def _sd_param_local(cls, p, sizes):
+        dr = _sqrt_eps(p[0] ** 2 + p[1] ** 2) - sizes[0]
+        dz = _sqrt_eps(p[2] ** 2) - sizes[1] / 2
         outside = _sqrt_eps(ca.fmax(dr, 0) ** 2 + ca.fmax(dz, 0) ** 2)
         return outside + ca.fmin(ca.fmax(dr, dz), 0)
 
@@ -364,8 +416,14 @@ class Box(Obstacle):
         q = np.abs(p) - self.half
         return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
 
-    def _sd_casadi_local(self, p):
-        q = [_sqrt_eps(p[i] ** 2) - self.half[i] for i in range(3)]
+    N_PARAMS = 15
+
+    def _sizes(self):
+        return np.asarray(self.size, dtype=float)
+
+    @classmethod
+    def _sd_param_local(cls, p, sizes):
+        q = [_sqrt_eps(p[i] ** 2) - sizes[i] / 2 for i in range(3)]
         outside = _sqrt_eps(sum(ca.fmax(qi, 0) ** 2 for qi in q))
         return outside + ca.fmin(ca.fmax(ca.fmax(q[0], q[1]), q[2]), 0)
 

@@ -52,19 +52,35 @@ def solve(problem, method: str, *, seed: int | None = None, options: dict | None
     t0 = time.perf_counter()
     try:
         out = entry.solve(problem, opts, seed)
-        if kind == "scan":
-            return out
-        return finish_traverse(problem, method, out, seed)
+        if kind != "scan":
+            out = finish_traverse(problem, method, out, seed)
+        return _complete_timings(out, time.perf_counter() - t0)
     except BadInputError:
         raise
     except Exception as exc:  # a bug or a native failure: a result, not a crash
         log.exception("method %s failed on %s", method, problem.name)
         tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        return Result(
-            problem=problem.name,
-            method=method,
-            status=Status.ERROR,
-            message=f"internal error: {tb}",
-            solve_time_s=time.perf_counter() - t0,
-            seed=seed,
+        t = time.perf_counter() - t0
+        return _complete_timings(
+            Result(
+                problem=problem.name,
+                method=method,
+                status=Status.ERROR,
+                message=f"internal error: {tb}",
+                solve_time_s=t,
+                seed=seed,
+            ),
+            t,
         )
+
+
+def _complete_timings(result: Result, total: float) -> Result:
+    """Every result carries ``build_s``, ``solve_s``, ``certify_s`` (0 when a phase did not
+    run) and ``total_s``, the wall time of the whole call [s]; the phases it lists apart
+    (reference planning, warm start, ...) are parts of the total."""
+    t = result.timings
+    t.setdefault("build_s", 0.0)
+    t.setdefault("solve_s", result.solve_time_s)
+    t.setdefault("certify_s", 0.0)
+    t["total_s"] = total
+    return result

@@ -215,5 +215,5 @@ def test_the_last_corner_samples_its_final_link_position():
     normal /= np.linalg.norm(normal)
     ball = Sphere.make("b", mid - normal * (R + 0.005 + 0.01), 0.01)
     _, rho = cc.sample(tp, tc, tn, f)
-    pieces = np.asarray(cc.pieces(ball)(Q, float(rho[0]), R), dtype=float).ravel()
+    pieces = np.asarray(cc.pieces(ball)(Q, float(rho[0]), R, ball.params()), dtype=float).ravel()
     assert pieces.min() <= 0.005 + 1e-9  # the row sees the 5 mm (up to rho below it)

@@ -111,10 +111,82 @@ def test_geometric_and_optimisers_share_the_clearance(po_x):
                 continue
             pieces = v[po.piece_group == gi] + po.options.margin
             Q, rho = checker.mid.sample(nodes[c], nodes[c + 1], nodes[c + 2])
-            exact = problem.scene.obstacles[grp.obstacle].signed_distance(Q) - po.d_w - rho[0]
+            j = po.slot_obstacle(grp)
+            if j < 0:
+                continue
+            exact = problem.scene.obstacles[j].signed_distance(Q) - po.d_w - rho[0]
             np.testing.assert_allclose(np.sort(pieces), np.sort(exact), atol=1e-9)
             per_obstacle.append(pieces.min())
         got = checker.corner(nodes[c], nodes[c + 1], nodes[c + 2])
         assert got.value == pytest.approx(min(per_obstacle), abs=1e-12)
         checked += 1
     assert checked >= 3
+
+
+def test_assembled_derivatives_equal_casadi_ad(po_x):
+    """The Jacobian and the Lagrangian's Hessian assembled from the rows' own derivatives
+    equal CasADi's AD of the whole graph (and so the finite differences above)."""
+    import casadi as ca
+
+    _, po, x, p = po_x
+    m = po.form.mx
+    X, P, g = m["X"], m["P"], m["g"]
+    ad_jac = ca.Function("j", [X, P], [ca.jacobian(g, X)])
+    np.testing.assert_allclose(
+        np.asarray(po.jac_g_fn(x, p)), np.asarray(ad_jac(x, p)), rtol=1e-10, atol=1e-10
+    )
+    lam_f, lam_g = m["lam_f"], m["lam_g"]
+    lag = lam_f * m["obj"] + ca.dot(lam_g, g)
+    ad_hess = ca.Function("h", [X, P, lam_f, lam_g], [ca.triu(ca.hessian(lag, X)[0])])
+    rng = np.random.default_rng(3)
+    lg = rng.normal(size=po.n_g)
+    mine = np.asarray(po.form.function("hess_lag")(x, p, 0.7, lg))
+    ref = np.asarray(ad_hess(x, p, 0.7, lg))
+    np.testing.assert_allclose(mine, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+def test_one_formulation_serves_every_problem_of_a_layout(po_x):
+    """Obstacles, goal and weights are parameters: two problems on one robot with the same
+    node count and slot counts share the functions, and each gets its own values."""
+    from hrm_opt.methods.traverse.path_problem import formulation
+
+    problem, po, x, p = po_x
+    moved = problem.scene.obstacles[0]
+    p2 = p.copy()
+    j = po.slot_obstacle(next(g for g in po.groups if g.name == "clearance"))
+    assert formulation(po.layout) is po.form
+    # the same functions with the obstacle of one slot moved far away: its rows rise
+    grp = next(g for g in po.groups if g.name == "clearance" and po.slot_obstacle(g) == j)
+    sl = po.form.slices[("theta", grp.corner, grp.kind)]
+    n = type(moved).N_PARAMS
+    p2[sl.start + grp.slot * n : sl.start + (grp.slot + 1) * n] = type(moved).far_params()
+    g1, g2 = np.asarray(po.g_fn(x, p)).ravel(), np.asarray(po.g_fn(x, p2)).ravel()
+    assert g2[grp.start] > g1[grp.start] + 1.0
+    others = np.ones(po.n_g, bool)
+    others[grp.start] = False
+    np.testing.assert_array_equal(g1[others], g2[others])
+
+
+def test_slots_hold_the_nearest_obstacles(po_x):
+    """With fewer slots than obstacles, each corner's slots hold its nearest obstacles of
+    the type (AABB distance from its samples), and a corner with more nearby obstacles
+    than slots is flagged (the solve is then repeated with a slot for every obstacle)."""
+    problem, _, x, _ = po_x
+    ref = reference_curve(problem)
+    path = discretize(ref.curve, problem.robot.link_length, end=problem.task.goal)
+    po = PathOptProblem(
+        problem, path, PathOptOptions(envelope_samples=9, link_samples=7, slots=1)
+    )
+    assert dict(po.layout.slots)["Cylinder"] == 1
+    xx = po.x_from_path(path)
+    po.parameters(xx, path)
+    pts = np.asarray(po.points_fn(xx))
+    sc = problem.scene
+    for c in range(po.prefix, po.n_corners):
+        q = pts[po._corner_offsets[c] : po._corner_offsets[c + 1]]
+        gap = np.maximum(np.maximum(sc.aabb_lower - q.max(0), q.min(0) - sc.aabb_upper), 0)
+        nearest = int(np.argmin(np.linalg.norm(gap, axis=1)))
+        grp = next(g for g in po.groups if g.name == "clearance" and g.corner == c)
+        assert po.slot_obstacle(grp) == nearest
+    po.active_rows(xx)
+    assert po.slot_overflow  # paper_cylinders has corners near two posts

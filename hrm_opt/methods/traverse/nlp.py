@@ -15,7 +15,6 @@ import logging
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from hrm_opt.exceptions import BadInputError
@@ -59,7 +58,6 @@ class NlpOptions(PathOptOptions):
     feasibility_tol: float = 1e-6
     jit: bool = False
     hessian: str = "exact"
-    expand: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -73,7 +71,6 @@ class NlpSolver:
     def __init__(self, po: PathOptProblem, options: NlpOptions):
         t0 = time.perf_counter()
         self.po = po
-        nlp = {"x": po.X, "p": po.P, "f": po.f_expr, "g": po.g_expr}
         jit = {}
         if options.jit:
             jit = {
@@ -82,27 +79,17 @@ class NlpSolver:
                 "jit_cleanup": True,
                 "jit_options": {"flags": ["-O1"], "verbose": False},
             }
-        self.solver = ca.nlpsol(
-            "path_nlp",
-            "ipopt",
-            nlp,
-            {
-                **jit,
-                "expand": options.expand,
-                "print_time": False,
-                "error_on_fail": False,
-                "ipopt": {
-                    "print_level": 0,
-                    "sb": "yes",
-                    "max_iter": int(options.max_iterations),
-                    "tol": float(options.tol),
-                    "constr_viol_tol": float(options.feasibility_tol),
-                    "mu_strategy": "adaptive",
-                    "max_wall_time": float(options.time_limit),
-                    "hessian_approximation": options.hessian,
-                },
-            },
-        )
+        ipopt = {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": int(options.max_iterations),
+            "tol": float(options.tol),
+            "constr_viol_tol": float(options.feasibility_tol),
+            "mu_strategy": "adaptive",
+            "max_wall_time": float(options.time_limit),
+            "hessian_approximation": options.hessian,
+        }
+        self.solver, self.cache_hit = po.form.nlp_solver(ipopt, jit)
         self.build_time_s = po.build_time_s + (time.perf_counter() - t0)
 
     def solve(self, x0, reference: NodePath, options: NlpOptions) -> dict:
@@ -111,6 +98,7 @@ class NlpSolver:
         p = po.parameters(x, reference)
         active = po.active_rows(x)
         statuses, iterations, solver_time = [], 0, 0.0
+        function_time: dict = {}
         lam_g = None
         t_start = time.perf_counter()
         for outer in range(max(1, options.outer_iterations)):
@@ -121,11 +109,15 @@ class NlpSolver:
             args = {"x0": x, "p": p, "lbx": po.lbx, "ubx": po.ubx, "lbg": lbg, "ubg": ubg}
             if lam_g is not None:
                 args["lam_g0"] = lam_g
+            t_call = time.perf_counter()
             sol = self.solver(**args)
+            solver_time += time.perf_counter() - t_call
             st = self.solver.stats()
             statuses.append(st.get("return_status", "unknown"))
             iterations += int(st.get("iter_count", 0))
-            solver_time += float(st.get("t_wall_total", 0.0))
+            for key, value in st.items():  # where IPOPT's time went, per function
+                if key.startswith("t_wall_nlp_"):
+                    function_time[key[7:]] = function_time.get(key[7:], 0.0) + float(value)
             x_new = np.asarray(sol["x"]).reshape(-1)
             if not np.all(np.isfinite(x_new)):
                 return {
@@ -136,6 +128,7 @@ class NlpSolver:
                     "iterations": iterations,
                     "solver_time_s": solver_time,
                     "outer": outer + 1,
+                    "function_time_s": function_time,
                     "nan": True,
                 }
             lam_g = np.asarray(sol["lam_g"]).reshape(-1)
@@ -155,6 +148,7 @@ class NlpSolver:
             "iterations": iterations,
             "solver_time_s": solver_time,
             "outer": outer + 1,
+            "function_time_s": function_time,
             "nan": False,
         }
 
@@ -182,6 +176,7 @@ def _stats(out: dict, t_solve: float) -> dict:
         "iterations": out["iterations"],
         "outer_iterations": out["outer"],
         "solver_time_s": out["solver_time_s"],
+        **{f"ipopt_{k}_s": v for k, v in out.get("function_time_s", {}).items()},
         "python_time_s": max(0.0, t_solve - out["solver_time_s"]),
     }
 

@@ -31,15 +31,22 @@ iterations. All CasADi functions are built once per problem and node count.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
+from hrm_opt.cache import cached_functions
 from hrm_opt.constants import BROAD_PHASE_REACH, CLEARANCE_MARGIN
-from hrm_opt.constraints.corner_clearance import corner_clearance, softmin, surface_clearance
+from hrm_opt.constraints.corner_clearance import (
+    corner_clearance,
+    slot_count,
+    surface_clearance,
+)
 from hrm_opt.constraints.path_rows import Bend, GoalReach, LinkLength
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import NodePath
@@ -98,6 +105,15 @@ class PathOptOptions:
     mesh_band : float
         Surface points whose smooth-form clearance exceeds the margin by more than this
         at a refresh get no row until the next refresh [m]. Default 0.02.
+    slots : int
+        Clearance rows per corner and analytic obstacle type, each holding one of the
+        corner's nearest obstacles of that type (refreshed between outer iterations).
+        0 (default): as many as the most crowded corner of the warm start needs (the
+        obstacles within ``near_distance`` of the box of its nodes), rounded up to a power
+        of two, so problems of one robot share their functions whatever their scenes' size;
+        if a corner later has more nearby obstacles than slots, the solve is repeated with
+        a slot for every obstacle. ``n > 0``: ``n`` (rounded up likewise, at most one
+        per obstacle).
     """
 
     margin: float = CLEARANCE_MARGIN
@@ -115,6 +131,7 @@ class PathOptOptions:
     time_limit: float = 30.0
     mesh_points: int = 16
     mesh_band: float = 0.02
+    slots: int = 0
 
     def path_options(self) -> PathOptOptions:
         """Only the fields of :class:`PathOptOptions` (what shapes the problem's functions;
@@ -124,6 +141,8 @@ class PathOptOptions:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.margin) and self.margin >= 0):
             raise BadInputError(f"must be >= 0, got {self.margin}", field="margin")
+        if not (isinstance(self.slots, int) and self.slots >= 0):
+            raise BadInputError(f"must be an integer >= 0, got {self.slots!r}", field="slots")
         if self.envelope_samples < 3 or self.link_samples < 2:
             raise BadInputError(
                 "envelope_samples >= 3 and link_samples >= 2 are needed", field="envelope_samples"
@@ -143,11 +162,15 @@ class RowGroup:
     equality : bool
         ``g = 0`` (else ``g >= 0``).
     labels : list of str
-        One human-readable label per row (``"corner 3 vs post_a0"``).
+        One human-readable label per row (``"link 3 length"``); clearance rows are named
+        by :meth:`PathOptProblem.row_label` (their obstacle depends on the slot's filling).
     corner : int
         Corner (clearance rows) or -1.
-    obstacle : int
-        Obstacle index (clearance rows) or -1.
+    kind : str
+        Clearance rows: the obstacle type of the slot (``"cylinder"``, ...), or ``"mesh"``
+        for the surface-point row.
+    slot : int
+        Clearance rows: the slot index within its type (-1 for the surface-point row).
     """
 
     name: str
@@ -156,11 +179,554 @@ class RowGroup:
     equality: bool
     labels: list
     corner: int = -1
-    obstacle: int = -1
+    kind: str = ""
+    slot: int = -1
+
+
+#: Bumped whenever the path problem's functions change meaning (part of the cache key).
+FORMULATION_VERSION = "path-1"
+
+
+@dataclass(frozen=True)
+class PathLayout:
+    """What the path problem's functions depend on - the robot's sizes, the node count
+    and the slot counts, never one problem's obstacles, goal or weights (parameters).
+
+    Attributes
+    ----------
+    link_length, link_radius : float
+        ``L_D``, ``d_w`` [m].
+    n_arm : int
+        Links of the arm ``N``.
+    cos_max : float
+        Cosine of the bend limit [-].
+    k : int
+        Links of the path.
+    slots : tuple of (str, int)
+        Analytic obstacle types present (class names, sorted by kind) and their slot
+        counts per corner (:func:`~hrm_opt.constraints.corner_clearance.slot_count`).
+    mesh_points : int
+        Surface-point slots per corner (0 without meshes).
+    envelope_samples, link_samples : int
+    sharpness : float
+        Soft-minimum sharpness [1/m].
+    deviation : bool
+        The objective has the deviation term.
+    robot : str
+        The robot's name, for messages only (not compared, not in the cache key).
+    """
+
+    link_length: float
+    link_radius: float
+    n_arm: int
+    cos_max: float
+    k: int
+    slots: tuple
+    mesh_points: int
+    envelope_samples: int
+    link_samples: int
+    sharpness: float
+    deviation: bool
+    robot: str = field(default="", compare=False)
+
+    @property
+    def prefix(self) -> int:
+        return max(0, self.k - self.n_arm)
+
+    @property
+    def n_free(self) -> int:
+        return self.k - self.prefix
+
+    def cache_parts(self) -> dict:
+        """What the functions depend on (the robot's name is not part of it)."""
+        parts = {k: v for k, v in self.__dict__.items() if k != "robot"}
+        return {"formulation": FORMULATION_VERSION, "source": _source_hash(), **parts}
+
+
+def _source_hash() -> str:
+    """SHA-256 of the source files the path problem's functions come from, so an edited
+    formulation never loads functions cached from an older one."""
+    global _SOURCE_HASH
+    if _SOURCE_HASH is None:
+        import hashlib
+        from pathlib import Path
+
+        import hrm_opt
+
+        root = Path(hrm_opt.__file__).parent
+        h = hashlib.sha256()
+        for rel in _SOURCES:
+            h.update((root / rel).read_bytes())
+        _SOURCE_HASH = h.hexdigest()[:16]
+    return _SOURCE_HASH
+
+
+_SOURCE_HASH: str | None = None
+_SOURCES = (
+    "methods/traverse/path_problem.py",
+    "constraints/corner_clearance.py",
+    "constraints/corner_samples.py",
+    "constraints/smooth_envelope.py",
+    "constraints/path_rows.py",
+    "geometry/obstacles.py",
+)
+
+
+def _obstacle_types() -> dict:
+    from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Sphere
+
+    return {c.__name__: c for c in (Box, Capsule, Cylinder, Sphere)}
+
+
+def _param_slices(layout: PathLayout) -> tuple[dict, int]:
+    """Offsets of the parameter vector's blocks (see :class:`PathOptProblem`).
+
+    The obstacle parameters of a type are contiguous over the corners (corner-major,
+    slot-minor), so one mapped row function takes them as one ``(N_PARAMS, calls)``
+    matrix; the surface points likewise (``5 * mesh_points`` per corner)."""
+    types = _obstacle_types()
+    at = 0
+    out = {}
+
+    def take(name, n):
+        nonlocal at
+        out[name] = slice(at, at + n)
+        at += n
+
+    take("ref", 3 * layout.n_free)
+    take("rho", layout.k)
+    take("start", 3)
+    take("heading", 3)
+    take("goal", 3)
+    take("tol", 1)
+    take("margin", 1)
+    take("weights", 4)  # length, smooth, bend, deviation
+    for name, n in layout.slots:
+        for c in range(layout.prefix, layout.k):
+            take(("theta", c, name), types[name].N_PARAMS * n)
+    if layout.mesh_points:
+        for c in range(layout.prefix, layout.k):
+            take(("points", c), 5 * layout.mesh_points)
+    return out, max(at, 1)
+
+
+def _row_plan(layout: PathLayout):
+    """The rows in order: ``(name, size, equality, labels, corner, kind, slot)``: link,
+    bend and goal rows, then the clearance rows by obstacle type (corner-major,
+    slot-minor), then the surface-point rows by corner."""
+    k, prefix = layout.k, layout.prefix
+    plan = [
+        ("link", k - prefix, True, [f"link {i} length" for i in range(prefix + 1, k + 1)],
+         -1, "", -1),
+        ("bend", k - prefix, False, [f"bend at T_{c}" for c in range(prefix, k)], -1, "", -1),
+        ("goal", 1, False, ["goal reach"], -1, "", -1),
+    ]  # fmt: skip
+    for name, n in layout.slots:
+        for c in range(prefix, k):
+            plan += [("clearance", 1, False, [""], c, name, s) for s in range(n)]
+    if layout.mesh_points:
+        plan += [("clearance", 1, False, [""], c, "mesh", -1) for c in range(prefix, k)]
+    return plan
+
+
+#: The functions a :class:`PathFormulation` can give, and what each one is.
+FUNCTIONS = {
+    "f": "objective (x, p) -> f",
+    "grad_f": "its gradient",
+    "hess_f": "its Hessian",
+    "base": "link, bend and goal rows (x, p) -> (n_base, 1)",
+    "jac_base": "their Jacobian",
+    "hess_lag_base": "Hessian of f - lam' base (x, p, lam)",
+    "points": "every corner's boundary samples (x, p) -> (sum K, 3) [m]",
+    "g": "every row (x, p) -> (n_g, 1)",
+    "jac_g": "its Jacobian (assembled from the rows' own gradients)",
+    "hess_lag": "upper triangle of the Hessian of lam_f f + lam_g' g (x, p, lam_f, lam_g)",
+    "pieces": "every clearance row's pieces (x, p) -> (n_pieces, 1) [m]",
+    "jac_pieces": "their Jacobian",
+}
+
+#: Functions built and cached together (one cache entry each bundle).
+BUNDLES = {
+    "small": ("f", "grad_f", "hess_f", "base", "jac_base", "hess_lag_base", "points"),
+    "rows": ("g",),
+    "jac_g": ("jac_g",),
+    "hess_lag": ("hess_lag",),
+    "pieces": ("pieces", "jac_pieces"),
+}
+
+
+def _assemble(sources, shape, sp) -> ca.MX:
+    """A sparse MX matrix from ``[(values (n, 1), rows (n,), cols (n,)), ...]``: each entry
+    the sum of the values given for it; entries with a row or column of -1 are dropped."""
+    vals = ca.vertcat(*[v for v, _, _ in sources])
+    r = np.concatenate([np.asarray(rr, dtype=int).reshape(-1) for _, rr, _ in sources])
+    c = np.concatenate([np.asarray(cc, dtype=int).reshape(-1) for _, _, cc in sources])
+    keep = np.flatnonzero((r >= 0) & (c >= 0))
+    lin = c[keep] * shape[0] + r[keep]  # column-major, the order of CasADi's nonzeros
+    uniq, slot = np.unique(lin, return_inverse=True)
+    A = sp.csc_matrix((np.ones(len(keep)), (slot, keep)), shape=(len(uniq), vals.shape[0]))
+    A_dm = ca.DM(ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist()),
+                 A.data)  # fmt: skip
+    pattern = ca.Sparsity.triplet(shape[0], shape[1], (uniq % shape[0]).tolist(),
+                                  (uniq // shape[0]).tolist())  # fmt: skip
+    return ca.sparsity_cast(ca.mtimes(A_dm, vals), pattern)
+
+
+class PathFormulation:
+    """The path problem's CasADi functions for one :class:`PathLayout`, each built on
+    first use (or loaded from the disk cache, :mod:`hrm_opt.cache`) and shared by every
+    problem of that layout. Decision vector ``x`` (free nodes, then ``f``), parameter
+    vector ``p`` (:func:`_param_slices`).
+
+    The small rows (objective, link lengths, bends, goal) are one ``SX`` graph. The
+    clearance rows are the constraint layer's row functions
+    (:meth:`~hrm_opt.constraints.corner_clearance.CornerClearance.row`), one per corner
+    kind and obstacle type, *mapped* over every (corner, slot) call in an ``MX`` graph,
+    so their derivatives are built once per row function, not once per row.
+    """
+
+    def __init__(self, layout: PathLayout):
+        self.layout = L = layout
+        self.slices, self.n_p = _param_slices(layout)
+        self.n_x = 3 * layout.n_free + 1
+        kw = {
+            "envelope_samples": L.envelope_samples,
+            "link_samples": L.link_samples,
+            "sharpness": L.sharpness,
+            "max_points": max(1, L.mesh_points),
+        }
+        self.corner_mid = corner_clearance(L.link_length, L.link_radius, **kw)
+        self.corner_last = corner_clearance(L.link_length, L.link_radius, last=True, **kw)
+        self.samples_per_corner = [
+            (self.corner_last if c == L.k - 1 else self.corner_mid).K for c in range(L.k)
+        ]
+        self.corner_offsets = np.cumsum([0] + self.samples_per_corner)
+        groups, start, piece_group, bias = [], 0, [], []
+        for gi, (name, size, eq, labels, c, kind, slot) in enumerate(_row_plan(layout)):
+            groups.append(RowGroup(name, start, start + size, eq, labels, c, kind, slot))
+            start += size
+            if name == "clearance":
+                n = L.mesh_points if kind == "mesh" else self.samples_per_corner[c]
+                piece_group += [gi] * n
+                bias += [math.log(n) / L.sharpness] * n
+        self.groups = groups
+        self.n_g = start
+        self.piece_group = np.array(piece_group, dtype=int)
+        self.piece_bias = np.array(bias)
+        self.n_pieces = len(piece_group)
+        self.base_rows = np.array(
+            [i for g in groups if g.name != "clearance" for i in range(g.start, g.stop)],
+            dtype=int,
+        )
+        self._functions: dict = {}
+        self.hits: dict = {}
+
+    # ------------------------------------------------------------------ functions
+    def function(self, name: str) -> ca.Function:
+        """One of :data:`FUNCTIONS`, from memory, the disk cache or built now (with the
+        others of its :data:`BUNDLES` entry)."""
+        fn = self._functions.get(name)
+        if fn is None:
+            bundle = next((b for b, names in BUNDLES.items() if name in names), None)
+            if bundle is None:
+                raise KeyError(f"no function {name!r}; there are {', '.join(FUNCTIONS)}")
+            names = BUNDLES[bundle]
+            parts = {**self.layout.cache_parts(), "bundle": bundle}
+            fns, self.hits[bundle] = cached_functions(
+                f"path-k{self.layout.k}-{bundle}",
+                parts,
+                lambda: {n: self._build(n) for n in names},
+                what=f"path-problem {bundle} functions for {self.describe()}",
+            )
+            self._functions.update(fns)
+            fn = fns[name]
+        return fn
+
+    def describe(self) -> str:
+        """``"hrm18 (k = 9, 4 cylinder slots)"``: the robot and the layout, for messages."""
+        lay = self.layout
+        slots = ", ".join(f"{n} {name.lower()} slots" for name, n in lay.slots)
+        extra = [slots] if slots else []
+        if lay.mesh_points:
+            extra.append(f"{lay.mesh_points} surface points")
+        return f"{lay.robot or 'the robot'} (k = {lay.k}{', ' if extra else ''}{', '.join(extra)})"
+
+    def _build(self, name: str) -> ca.Function:
+        if name in ("f", "grad_f", "hess_f", "base", "jac_base", "hess_lag_base", "points"):
+            s = self.small
+            X, P, obj, base = s["X"], s["P"], s["obj"], s["base"]
+            if name == "f":
+                return ca.Function("f", [X, P], [obj])
+            if name == "grad_f":
+                return ca.Function("grad_f", [X, P], [ca.gradient(obj, X)])
+            if name == "hess_f":
+                return ca.Function("hess_f", [X, P], [ca.hessian(obj, X)[0]])
+            if name == "base":
+                return ca.Function("base", [X, P], [base])
+            if name == "jac_base":
+                return ca.Function("jac_base", [X, P], [ca.jacobian(base, X)])
+            if name == "hess_lag_base":  # the link-length rows carry the curvature
+                lam = ca.SX.sym("lam_b", base.shape[0])
+                H = ca.hessian(obj - ca.dot(lam, base), X)[0]
+                return ca.Function("hess_lag_base", [X, P, lam], [H])
+            return ca.Function("points", [X, P], [s["points"]])
+        m = self.mx
+        X, P = m["X"], m["P"]
+        if name == "g":
+            return ca.Function("g", [X, P], [m["g"]])
+        if name == "jac_g":
+            return ca.Function("jac_g", [X, P], [m["jac_g"]])
+        if name == "hess_lag":
+            return ca.Function(
+                "hess_lag", [X, P, m["lam_f"], m["lam_g"]], [m["hess_lag"]],
+                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
+            )  # fmt: skip
+        if name == "pieces":
+            return ca.Function("pieces", [X, P], [m["pieces"]])
+        return ca.Function("jac_pieces", [X, P], [ca.jacobian(m["pieces"], X)])
+
+    def _nodes(self, X, P):
+        """The nodes ``[virtual, T_0, ..., T_k, ...]`` as expressions of ``x`` and ``p``."""
+        lay, sl = self.layout, self.slices
+        L = lay.link_length
+        start, heading = P[sl["start"]], P[sl["heading"]]
+        fixed = [start - L * heading] + [start + i * L * heading for i in range(lay.prefix + 1)]
+        return fixed + [X[3 * i : 3 * i + 3] for i in range(lay.n_free)]
+
+    @cached_property
+    def small(self) -> dict:
+        """The ``SX`` graph of the objective, the link, bend and goal rows and the corner
+        samples (small: hundreds of operations)."""
+        lay = self.layout
+        L, k, prefix = lay.link_length, lay.k, lay.prefix
+        sl = self.slices
+        X = ca.SX.sym("x", self.n_x)
+        P = ca.SX.sym("p", self.n_p)
+        nodes = self._nodes(X, P)  # index 0 is the virtual node
+        f = X[-1]
+        link_row = LinkLength(L).function
+        bend_row = Bend(L, lay.cos_max).function
+        rows = [link_row(nodes[i], nodes[i + 1]) for i in range(prefix + 1, k + 1)]
+        rows += [bend_row(nodes[c], nodes[c + 1], nodes[c + 2]) for c in range(prefix, k)]
+        goal = GoalReach(L).function
+        rows.append(goal(nodes[k], nodes[k + 1], f, P[sl["goal"]], P[sl["tol"]]))
+        corner_pts = []
+        for c in range(k):
+            args = [nodes[c], nodes[c + 1], nodes[c + 2]]
+            if c == k - 1:
+                corner_pts.append(self.corner_last.points(*args, f))
+            else:
+                corner_pts.append(self.corner_mid.points(*args))
+        w = P[sl["weights"]]
+        obj = w[0] * L * f
+        deltas = [(nodes[c + 2] - 2 * nodes[c + 1] + nodes[c]) / L for c in range(prefix, k)]
+        obj += w[2] * sum(ca.dot(dd, dd) for dd in deltas)
+        obj += w[1] * sum(
+            ca.dot(d2 - d1, d2 - d1) for d1, d2 in zip(deltas[:-1], deltas[1:], strict=True)
+        )
+        if lay.deviation:
+            ref = P[sl["ref"]]
+            for i in range(lay.n_free):
+                dv = nodes[prefix + 2 + i] - ref[3 * i : 3 * i + 3]
+                obj += w[3] * ca.dot(dv, dv) / L**2
+        return {
+            "X": X,
+            "P": P,
+            "obj": obj,
+            "base": ca.vertcat(*rows),
+            "points": ca.vertcat(*corner_pts),
+        }
+
+    @cached_property
+    def blocks(self) -> list:
+        """The clearance rows as blocks of mapped calls of one row function.
+
+        Each block is a dict: ``fn`` (the row function), ``pieces`` (its pieces), ``nz``
+        (how many of its leading inputs are the node coordinates ``z``: 9, or 10 with
+        ``f``), ``reduce`` (inputs shared by every call), ``rows`` (the stacked row of each
+        call), ``xcols`` (``(calls, nz)`` column of ``x`` of every ``z`` entry, -1 for
+        the fixed nodes) and ``args(X, P)`` (the MX inputs of the mapped call)."""
+        lay, sl = self.layout, self.slices
+        k, prefix = lay.k, lay.prefix
+        types = _obstacle_types()
+        n_fixed = prefix + 2  # the virtual node and T_0 .. T_prefix
+        by_key = {}
+        for g in self.groups:
+            if g.name == "clearance":
+                by_key[(g.corner, g.kind, g.slot)] = g.start
+
+        def xcols(c, with_f):
+            cols = []
+            for idx in (c, c + 1, c + 2):
+                i = idx - n_fixed
+                cols += [3 * i + a if i >= 0 else -1 for a in range(3)]
+            return cols + ([self.n_x - 1] if with_f else [])
+
+        out = []
+        mids = list(range(prefix, k - 1))
+        for name, n in lay.slots:
+            cls = types[name]
+            for cc, corners, last in ((self.corner_mid, mids, False),
+                                      (self.corner_last, [k - 1], True)):  # fmt: skip
+                if not corners:
+                    continue
+                calls = [(c, s) for c in corners for s in range(n)]
+                th0 = sl[("theta", corners[0], name)].start
+                th1 = sl[("theta", corners[-1], name)].stop
+
+                def args(X, P, calls=calls, th=(th0, th1), last=last, cls=cls):
+                    nodes = self._nodes(X, P)
+                    tri = [ca.horzcat(*[nodes[c + d] for c, _ in calls]) for d in range(3)]
+                    extra = [ca.repmat(X[-1], 1, len(calls))] if last else []
+                    rho = P[sl["rho"]]
+                    rh = ca.horzcat(*[rho[c] for c, _ in calls])
+                    m_total = P[sl["margin"]] + lay.link_radius
+                    theta = ca.reshape(P[th[0] : th[1]], cls.N_PARAMS, len(calls))
+                    return [*tri, *extra, rh, m_total, theta]
+
+                nz = 10 if last else 9
+                reduce = [False] * (nz // 3 + (1 if last else 0)) + [False, True, False]
+                out.append({
+                    "fn": cc.row(cls), "pieces": cc.node_pieces(cls), "nz": nz,
+                    "derivatives": cc.row_derivatives(cls),
+                    "reduce": reduce,
+                    "rows": np.array([by_key[(c, name, s)] for c, s in calls]),
+                    "xcols": np.array([xcols(c, last) for c, _ in calls], dtype=int),
+                    "args": args,
+                })  # fmt: skip
+        if lay.mesh_points:
+            Kp = lay.mesh_points
+            corners = list(range(prefix, k))
+            first, final = sl[("points", prefix)], sl[("points", k - 1)]
+
+            def margs(X, P):
+                nodes = self._nodes(X, P)
+                B = ca.reshape(P[first.start : final.stop], 5 * Kp, len(corners))
+                pts = ca.reshape(B[: 3 * Kp, :], 3, Kp * len(corners))
+                cov, act = B[3 * Kp : 4 * Kp, :], B[4 * Kp :, :]
+                tri = [ca.horzcat(*[nodes[c + d] for c in corners]) for d in range(3)]
+                return [*tri, pts, cov, act, P[sl["margin"]]]
+
+            out.append({
+                "fn": self.corner_mid.point_row(Kp), "pieces": self.corner_mid.point_pieces(Kp),
+                "derivatives": self.corner_mid.row_derivatives(Kp),
+                "nz": 9, "reduce": [False] * 6 + [True],
+                "rows": np.array([by_key[(c, "mesh", -1)] for c in corners]),
+                "xcols": np.array([xcols(c, False) for c in corners], dtype=int),
+                "args": margs,
+            })  # fmt: skip
+        return out
+
+    @cached_property
+    def mx(self) -> dict:
+        """The ``MX`` graph of every row and of its exact derivatives.
+
+        The small rows are one ``SX`` call; each clearance block is a mapped call of its
+        row function, of its gradient and of its Hessian (``CornerClearance.row_derivatives``,
+        built once per row function); the Jacobian and the Lagrangian's Hessian are assembled
+        from them by constant sparse matrices (each entry the sum of its contributions),
+        so IPOPT gets the same exact derivatives CasADi's AD would give (tested), at the
+        cost of one small Hessian per row."""
+        import scipy.sparse as sp
+
+        X = ca.MX.sym("x", self.n_x)
+        P = ca.MX.sym("p", self.n_p)
+        lam_f = ca.MX.sym("lam_f")
+        lam_g = ca.MX.sym("lam_g", self.n_g)
+        s = self.small
+        Xs, Ps = s["X"], s["P"]
+        nb = len(self.base_rows)
+        # the small part: values, Jacobian and Hessian nonzeros with their positions
+        Jb = ca.jacobian(s["base"], Xs)
+        lb, lfs = ca.SX.sym("lam_b", nb), ca.SX.sym("lam_f")
+        Hb = ca.triu(ca.hessian(lfs * s["obj"] + ca.dot(lb, s["base"]), Xs)[0])
+        small = ca.Function("small", [Xs, Ps], [s["obj"], s["base"], ca.vertcat(*Jb.nonzeros())])
+        small_hess = ca.Function("small_hess", [Xs, Ps, lfs, lb], [ca.vertcat(*Hb.nonzeros())])
+        jb_r, jb_c = Jb.sparsity().get_triplet()
+        hb_r, hb_c = Hb.sparsity().get_triplet()
+        obj, base, jb = small(X, P)
+        hb = small_hess(X, P, lam_f, lam_g[:nb])
+        rows, pieces = [base], []
+        jac_src = [(jb, np.array(jb_r), np.array(jb_c))]
+        hess_src = [(hb, np.array(hb_r), np.array(hb_c))]
+        for blk in self.blocks:
+            n = len(blk["rows"])
+            args = blk["args"](X, P)
+            red = blk["reduce"]
+            rows.append(ca.vec(blk["fn"].map(n, red, [False])(*args)))
+            pieces.append(ca.vec(blk["pieces"].map(n, red, [False])(*args)))
+            grad, hess = blk["derivatives"]
+            G = grad.map(n, red, [False])(*args)  # (nz, n)
+            lam = ca.reshape(lam_g[blk["rows"].tolist()], 1, n)
+            H = hess.map(n, [*red, False], [False])(*args, lam)  # (ntri, n)
+            nz, xc = blk["nz"], blk["xcols"]
+            jac_src.append(
+                (ca.vec(G), np.repeat(blk["rows"], nz), xc.reshape(-1))
+            )  # column-major: entry a of call j at a + nz j
+            ia, ib = np.triu_indices(nz)
+            ca_, cb_ = xc[:, ia], xc[:, ib]
+            ok = (ca_ >= 0) & (cb_ >= 0)
+            r = np.where(ok, np.minimum(ca_, cb_), -1)
+            c = np.where(ok, np.maximum(ca_, cb_), -1)
+            hess_src.append((ca.vec(H), r.reshape(-1), c.reshape(-1)))
+        g = ca.vertcat(*rows)
+        J = _assemble(jac_src, (self.n_g, self.n_x), sp)
+        Hl = _assemble(hess_src, (self.n_x, self.n_x), sp)
+        return {
+            "X": X,
+            "P": P,
+            "lam_f": lam_f,
+            "lam_g": lam_g,
+            "obj": obj,
+            "g": g,
+            "jac_g": J,
+            "hess_lag": Hl,
+            "pieces": ca.vertcat(*pieces) if pieces else ca.MX(0, 1),
+        }
+
+    def nlp_solver(self, ipopt: dict, jit: dict):
+        """IPOPT on this formulation (cached like the functions), and how it was got."""
+        parts = {**self.layout.cache_parts(), "ipopt": ipopt, "jit": jit}
+
+        def build():
+            m = self.mx
+            X, P = m["X"], m["P"]
+            nlp = {"x": X, "p": P, "f": m["obj"], "g": m["g"]}
+            jac_g = ca.Function("nlp_jac_g", [X, P], [m["g"], m["jac_g"]],
+                                ["x", "p"], ["g", "jac_g_x"])  # fmt: skip
+            opts = {
+                **jit,
+                "print_time": False,
+                "error_on_fail": False,
+                "jac_g": jac_g,
+                "hess_lag": self._build("hess_lag"),
+                "ipopt": ipopt,
+            }
+            return {"solver": ca.nlpsol("path_nlp", "ipopt", nlp, opts)}
+
+        fns, hit = cached_functions(
+            f"nlp-k{self.layout.k}", parts, build, what=f"the IPOPT solver for {self.describe()}"
+        )
+        return fns["solver"], hit
+
+
+_FORMULATIONS: dict = {}
+
+
+def formulation(layout: PathLayout) -> PathFormulation:
+    """The :class:`PathFormulation` of a layout, one per process."""
+    f = _FORMULATIONS.get(layout)
+    if f is None:
+        if len(_FORMULATIONS) > 32:
+            _FORMULATIONS.pop(next(iter(_FORMULATIONS)))
+        f = _FORMULATIONS[layout] = PathFormulation(layout)
+    return f
 
 
 class PathOptProblem:
-    """The CasADi statement of the path optimisation for one problem and node count.
+    """The path optimisation of one problem: a shared :class:`PathFormulation` and the
+    problem's parameters (start, heading, goal, tolerance, margin, weights, the obstacles
+    in their slots, the meshes' critical points).
 
     Parameters
     ----------
@@ -191,181 +757,79 @@ class PathOptProblem:
         )
         self.scene = problem.scene
         self.n_free = k - self.prefix
-        n_x = 3 * self.n_free + 1
-        X = ca.MX.sym("x", n_x)
-        self.X = X
-
-        # fixed nodes: the virtual one behind T_0, T_0 .. T_prefix on the base line
+        self.n_corners = k
+        self.mesh_ids = [j for j, o in enumerate(self.scene.obstacles) if not o.analytic]
+        self._margin_total = opts.margin + self.d_w
+        by_type: dict = {}
+        for j, o in enumerate(self.scene.obstacles):
+            if o.analytic:
+                by_type.setdefault(type(o).__name__, []).append(j)
+        self._by_type = by_type
+        self.slot_overflow = False  # set when a corner has more nearby obstacles than slots
+        slots = self._slot_counts(initial)
+        self.layout = PathLayout(
+            link_length=L,
+            link_radius=self.d_w,
+            n_arm=self.n_arm,
+            cos_max=self.cos_max,
+            k=k,
+            slots=slots,
+            mesh_points=opts.mesh_points if self.mesh_ids else 0,
+            envelope_samples=opts.envelope_samples,
+            link_samples=opts.link_samples,
+            sharpness=opts.softmin_sharpness,
+            deviation=opts.w_deviation > 0,
+            robot=str(robot.model.name),
+        )
+        self.form = form = formulation(self.layout)
+        self.corner_mid, self.corner_last = form.corner_mid, form.corner_last
+        self.groups, self.n_g, self.n_p = form.groups, form.n_g, form.n_p
+        self.piece_group, self.piece_bias = form.piece_group, form.piece_bias
+        self.n_pieces, self.base_rows = form.n_pieces, form.base_rows
+        self.samples_per_corner = form.samples_per_corner
+        self._corner_offsets = form.corner_offsets
         fixed = [self.start - L * self.heading] + [
             self.start + i * L * self.heading for i in range(self.prefix + 1)
         ]
         self.fixed_nodes = np.array(fixed)
-        free = [X[3 * i : 3 * i + 3] for i in range(self.n_free)]
-        nodes = [ca.MX(ca.DM(p)) for p in fixed] + free  # index 0 is the virtual node
-        f = X[-1]
-        n_corners = k  # corners at T_0 .. T_{k-1}
-        self.n_corners = n_corners
-        self.mesh_ids = [j for j, o in enumerate(self.scene.obstacles) if not o.analytic]
-        margin = opts.margin + self.d_w
-        self._margin_total = margin
-
-        # --- the constraint layer's objects, built once per robot and settings ----------
-        kw = {
-            "envelope_samples": opts.envelope_samples,
-            "link_samples": opts.link_samples,
-            "sharpness": opts.softmin_sharpness,
-            "max_points": opts.mesh_points,
+        self._point_source = {c: np.full(opts.mesh_points, -1) for c in range(self.prefix, k)}
+        # slot -> obstacle: every obstacle of a type while they fit in its slots
+        self._slot_obstacle = {
+            (c, name, s): (ids[s] if s < len(ids) else -1)
+            for c in range(self.prefix, k)
+            for name, n in slots
+            for ids in (by_type[name],)
+            for s in range(n)
         }
-        self.corner_mid = corner_clearance(L, self.d_w, **kw)
-        self.corner_last = corner_clearance(L, self.d_w, last=True, **kw)
-        self.samples_per_corner = [
-            (self.corner_last if c == n_corners - 1 else self.corner_mid).K
-            for c in range(n_corners)
-        ]
-        Kp = opts.mesh_points
-        sharp = opts.softmin_sharpness
-        v = ca.SX.sym("v", Kp)
-        self._mesh_softmin = ca.Function(f"softmin_{Kp}", [v], [softmin(v, sharp)])
-        link_row = LinkLength(L).function
-        bend_row = Bend(L, self.cos_max).function
-        goal_row = GoalReach(L, self.goal_tol).function
-
-        # parameters: reference nodes (deviation), rho per corner, mesh surface points
-        # each corner has Kp surface-point slots shared by all meshes (the most critical
-        # points of any of them; _point_source says which mesh a slot's point is on)
-        self._point_offsets = {}
-        self._point_source = {}
-        n_point = 0
-        if self.mesh_ids:
-            for c in range(self.prefix, n_corners):
-                self._point_offsets[c] = n_point
-                self._point_source[c] = np.full(Kp, -1)
-                n_point += 5 * Kp  # points (3 Kp, column-major), covers, activity
-        n_ref = 3 * self.n_free
-        self.n_p = n_ref + n_corners + max(1, n_point)
-        P = ca.MX.sym("p", self.n_p)
-        self.P = P
-        self._ref_slice = slice(0, n_ref)
-        self._rho_slice = slice(n_ref, n_ref + n_corners)
-        self._point_slice = slice(n_ref + n_corners, self.n_p)
-        ref = P[self._ref_slice]
-        rho = P[self._rho_slice]
-        point_par = P[self._point_slice]
-
-        corner_pts = []
-        for c in range(n_corners):
-            args = [nodes[c], nodes[c + 1], nodes[c + 2]]
-            if c == n_corners - 1:
-                corner_pts.append(self.corner_last.points(*args, f))
-            else:
-                corner_pts.append(self.corner_mid.points(*args))
-        all_pts = ca.vertcat(*corner_pts)
-        self.points_fn = ca.Function("points", [X], [all_pts])
-        self._corner_offsets = np.cumsum([0] + self.samples_per_corner)
-
-        rows, groups = [], []
-
-        def add(name, exprs, equality, labels, corner=-1, obstacle=-1):
-            start = sum(int(r.shape[0]) for r in rows)
-            v = ca.vertcat(*exprs)
-            rows.append(v)
-            groups.append(
-                RowGroup(name, start, start + int(v.shape[0]), equality, labels, corner, obstacle)
-            )
-
-        # link lengths (free links: from node prefix to k)
-        link_exprs, link_labels = [], []
-        for i in range(self.prefix + 1, k + 1):
-            link_exprs.append(link_row(nodes[i], nodes[i + 1]))
-            link_labels.append(f"link {i} length")
-        add("link", link_exprs, True, link_labels)
-        # bends at T_prefix .. T_{k-1} (node index +1 for the virtual node)
-        bend_exprs, bend_labels = [], []
-        for c in range(self.prefix, k):
-            bend_exprs.append(bend_row(nodes[c], nodes[c + 1], nodes[c + 2]))
-            bend_labels.append(f"bend at T_{c}")
-        add("bend", bend_exprs, False, bend_labels)
-        # goal
-        add("goal", [goal_row(nodes[k], nodes[k + 1], f, ca.DM(self.goal))], False, ["goal reach"])
-        # clearance: one row per (corner, obstacle) = soft minimum of its sample pieces
-        pieces, self.piece_group = [], []
-        for c in range(self.prefix, n_corners):  # corners before have no free node
-            cc = self.corner_last if c == n_corners - 1 else self.corner_mid
-            Qc = corner_pts[c]
-            for j, obs in enumerate(self.scene.obstacles):
-                if not obs.analytic:
-                    continue
-                vec = cc.pieces(obs)(Qc, rho[c], ca.DM(margin))
-                add("clearance", [cc.softmin(vec)], False, [f"3DSE at T_{c} vs {obs.name}"], c, j)
-                pieces.append(vec)
-                self.piece_group += [len(groups) - 1] * int(vec.shape[0])
-            if self.mesh_ids:  # the smooth form at the surfaces' critical points
-                off = self._point_offsets[c]
-                blk = point_par[off : off + 5 * Kp]
-                pts = ca.reshape(blk[: 3 * Kp], 3, Kp)
-                cov, act = blk[3 * Kp : 4 * Kp], blk[4 * Kp :]
-                tri = [nodes[c], nodes[c + 1], nodes[c + 2]]
-                vec = cc.point_pieces(Kp)(*tri, pts, cov, act, ca.DM(opts.margin))
-                names = ", ".join(self.scene.obstacles[j].name for j in self.mesh_ids)
-                add("clearance", [self._mesh_softmin(vec)], False,
-                    [f"3DSE at T_{c} vs the surface of {names}"], c, -1)  # fmt: skip
-                pieces.append(vec)
-                self.piece_group += [len(groups) - 1] * int(vec.shape[0])
-        self.piece_group = np.array(self.piece_group, dtype=int)
-        pieces_expr = ca.vertcat(*pieces) if pieces else ca.MX.zeros(0, 1)
-        self.n_pieces = int(pieces_expr.shape[0])
-        # a piece bound that implies the soft-minimum row: min >= c + log(K)/s
-        self.piece_bias = np.array(
-            [math.log(self._row_size(groups[gi])) / sharp for gi in self.piece_group]
-        )
-        self.groups = groups
-        g = ca.vertcat(*rows)
-        self.n_g = int(g.shape[0])
-
-        # objective
-        free_nodes = nodes[self.prefix + 1 :]  # T_prefix .. T_k, fixed first
-        obj = opts.w_length * L * f
-        deltas = []
-        for c in range(self.prefix, k):
-            deltas.append((nodes[c + 2] - 2 * nodes[c + 1] + nodes[c]) / L)
-        obj += opts.w_bend * sum(ca.dot(dd, dd) for dd in deltas)
-        obj += opts.w_smooth * sum(
-            ca.dot(d2 - d1, d2 - d1) for d1, d2 in zip(deltas[:-1], deltas[1:], strict=True)
-        )
-        if opts.w_deviation > 0:
-            for i in range(self.n_free):
-                dv = free_nodes[i + 1] - ref[3 * i : 3 * i + 3]
-                obj += opts.w_deviation * ca.dot(dv, dv) / L**2
-        self.f_expr, self.g_expr = obj, g
-        self.f_fn = ca.Function("f", [X, P], [obj])
-        self.grad_f_fn = ca.Function("grad_f", [X, P], [ca.gradient(obj, X)])
-        self.hess_f_fn = ca.Function("hess_f", [X, P], [ca.hessian(obj, X)[0]])
-        self.g_fn = ca.Function("g", [X, P], [g])
-        self.jac_g_fn = ca.Function("jac_g", [X, P], [ca.jacobian(g, X)])
-        base_idx = [
-            i for grp in groups if grp.name != "clearance" for i in range(grp.start, grp.stop)
-        ]
-        self.base_rows = np.array(base_idx, dtype=int)
-        base_expr = g[base_idx]
-        lam_b = ca.MX.sym("lam_b", len(base_idx))
-        self.base_fn = ca.Function("base", [X, P], [base_expr])
-        self.jac_base_fn = ca.Function("jac_base", [X, P], [ca.jacobian(base_expr, X)])
-        # Hessian of f - lam_b' base (the link-length rows carry the curvature that matters)
-        self.hess_lag_base_fn = ca.Function(
-            "hess_lag_base", [X, P, lam_b], [ca.hessian(obj - ca.dot(lam_b, base_expr), X)[0]]
-        )
-        self.pieces_fn = ca.Function("pieces", [X, P], [pieces_expr])
-        self.jac_pieces_fn = ca.Function("jac_pieces", [X, P], [ca.jacobian(pieces_expr, X)])
+        # the corner samples depend on x and on the start and heading only
+        self._p_pose = np.zeros(self.n_p)
+        self._p_pose[form.slices["start"]] = self.start
+        self._p_pose[form.slices["heading"]] = self.heading
+        points = form.function("points")
+        self.points_fn = lambda x: points(x, self._p_pose)
+        n_x = form.n_x
         self.lbx = np.full(n_x, -np.inf)
         self.ubx = np.full(n_x, np.inf)
         self.lbx[-1], self.ubx[-1] = 0.02, 1.0
         self.build_time_s = time.perf_counter() - t_build
 
+    # ------------------------------------------------------------------ functions
+    # each built (or loaded from the disk cache) on first use; see PathFormulation
+    f_fn = property(lambda self: self.form.function("f"), doc="objective ``(x, p)``")
+    grad_f_fn = property(lambda self: self.form.function("grad_f"))
+    hess_f_fn = property(lambda self: self.form.function("hess_f"))
+    g_fn = property(lambda self: self.form.function("g"), doc="every row ``(x, p)``")
+    jac_g_fn = property(lambda self: self.form.function("jac_g"))
+    base_fn = property(lambda self: self.form.function("base"), doc="link, bend, goal rows")
+    jac_base_fn = property(lambda self: self.form.function("jac_base"))
+    hess_lag_base_fn = property(lambda self: self.form.function("hess_lag_base"))
+    pieces_fn = property(lambda self: self.form.function("pieces"), doc="clearance pieces")
+    jac_pieces_fn = property(lambda self: self.form.function("jac_pieces"))
+
     # ------------------------------------------------------------------ variables
     def x_from_path(self, path: NodePath) -> np.ndarray:
         """Decision vector from a node path with the same ``k``."""
-        x = np.concatenate([path.nodes[self.prefix + 1 :].reshape(-1), [path.goal_fraction]])
-        return x
+        return np.concatenate([path.nodes[self.prefix + 1 :].reshape(-1), [path.goal_fraction]])
 
     def path_from_x(self, x) -> NodePath:
         """Node path ``T_0 .. T_k`` from a decision vector."""
@@ -374,31 +838,99 @@ class PathOptProblem:
         nodes = np.vstack([self.fixed_nodes[1:], free])
         return NodePath(nodes, self.L, float(np.clip(x[-1], 1e-6, 1.0)))
 
-    # ------------------------------------------------------------------ parameters
+    def row_label(self, grp: RowGroup, row: int = 0) -> str:
+        """What a row means, with the obstacle its slot holds now."""
+        if grp.name != "clearance":
+            return grp.labels[row]
+        if grp.kind == "mesh":
+            names = ", ".join(self.scene.obstacles[j].name for j in self.mesh_ids)
+            return f"3DSE at T_{grp.corner} vs the surface of {names}"
+        j = self.slot_obstacle(grp)
+        name = self.scene.obstacles[j].name if j >= 0 else "an empty slot"
+        return f"3DSE at T_{grp.corner} vs {name}"
+
+    def slot_obstacle(self, grp: RowGroup) -> int:
+        """Index of the obstacle a clearance row's slot holds now (-1: empty, or the
+        surface-point row)."""
+        if grp.name != "clearance" or grp.kind == "mesh":
+            return -1
+        return self._slot_obstacle.get((grp.corner, grp.kind, grp.slot), -1)
+
     def _row_size(self, grp) -> int:
         """Number of pieces of a clearance row (its soft minimum's bias is log of it)."""
-        if grp.obstacle >= 0:
+        if grp.kind != "mesh":
             return self.samples_per_corner[grp.corner]
         return self.options.mesh_points  # the surface-point row
 
     def _corner(self, c: int):
         return self.corner_last if c == self.n_corners - 1 else self.corner_mid
 
+    # ------------------------------------------------------------------ parameters
     def parameters(self, x, reference: NodePath | None = None) -> np.ndarray:
-        """Parameter vector at iterate ``x``: reference, sample cover ``rho``, and the
-        critical surface points of every (mesh, corner) pair with their cover radii."""
+        """Parameter vector at iterate ``x``: reference nodes, sample cover ``rho``, the
+        problem's start, heading, goal, tolerance, margin and weights, the obstacles in
+        their slots, and the meshes' critical surface points with their cover radii."""
+        sl = self.form.slices
+        opts = self.options
         p = np.zeros(self.n_p)
         ref = reference.nodes[self.prefix + 1 :] if reference is not None else x[:-1].reshape(-1, 3)
-        p[self._ref_slice] = np.asarray(ref).reshape(-1)
+        p[sl["ref"]] = np.asarray(ref).reshape(-1)
         pts = np.asarray(self.points_fn(x))
         rho = np.zeros(self.n_corners)
         for c in range(self.n_corners):
             q = pts[self._corner_offsets[c] : self._corner_offsets[c + 1]]
             rho[c] = self._corner(c).cover(q)
-        p[self._rho_slice] = rho
+        p[sl["rho"]] = rho
+        p[sl["start"]], p[sl["heading"]], p[sl["goal"]] = self.start, self.heading, self.goal
+        p[sl["tol"]] = self.goal_tol
+        p[sl["margin"]] = opts.margin
+        p[sl["weights"]] = [opts.w_length, opts.w_smooth, opts.w_bend, opts.w_deviation]
+        self._assign_slots(pts)
+        types = _obstacle_types()
+        for (c, name, s), j in self._slot_obstacle.items():
+            cls = types[name]
+            block = sl[("theta", c, name)]
+            theta = self.scene.obstacles[j].params() if j >= 0 else cls.far_params()
+            off = block.start + s * cls.N_PARAMS
+            p[off : off + cls.N_PARAMS] = theta
         if self.mesh_ids:
             self._mesh_points(x, p)
         return p
+
+    def _slot_counts(self, initial: NodePath) -> tuple:
+        """``((type name, slots), ...)``: see :attr:`PathOptOptions.slots`."""
+        opts = self.options
+        nodes = np.vstack([self.start - self.L * self.heading, initial.nodes])
+        grow = self.d_w + opts.near_distance
+        out = []
+        for name in sorted(self._by_type):
+            ids = self._by_type[name]
+            lo_o, hi_o = self.scene.aabb_lower[ids], self.scene.aabb_upper[ids]
+            need = int(opts.slots) if opts.slots > 0 else 1
+            for c in range(self.prefix, self.k) if opts.slots <= 0 else ():
+                tri = nodes[c : c + 3]
+                lo, hi = tri.min(axis=0) - grow, tri.max(axis=0) + grow
+                near = np.all((lo_o <= hi) & (hi_o >= lo), axis=1)
+                need = max(need, int(near.sum()))
+            out.append((name, slot_count(min(need, len(ids)))))
+        return tuple(out)
+
+    def _assign_slots(self, pts) -> None:
+        """Types with more obstacles than slots: each corner's slots hold its nearest
+        obstacles of that type (AABB distance from the corner's samples)."""
+        lay = self.layout
+        for name, n in lay.slots:
+            ids = self._by_type[name]
+            if len(ids) <= n:
+                continue
+            lo_o, hi_o = self.scene.aabb_lower[ids], self.scene.aabb_upper[ids]
+            for c in range(self.prefix, self.n_corners):
+                q = pts[self._corner_offsets[c] : self._corner_offsets[c + 1]]
+                lo, hi = q.min(axis=0), q.max(axis=0)
+                gap = np.maximum(np.maximum(lo_o - hi, lo - hi_o), 0.0)
+                order = np.argsort(np.linalg.norm(gap, axis=1), kind="stable")[:n]
+                for s, i in enumerate(order):
+                    self._slot_obstacle[(c, name, s)] = ids[int(i)]
 
     def _mesh_points(self, x, p) -> None:
         """Fill the surface-point parameters: for each corner, the meshes' surfaces are
@@ -410,7 +942,6 @@ class PathOptProblem:
 
         opts = self.options
         Kp = opts.mesh_points
-        base = self._point_slice.start
         for c in range(self.prefix, self.n_corners):
             vals, _ = self._corner_inputs(x, c)
             nodes3 = np.array(vals[:3], dtype=float)
@@ -435,8 +966,7 @@ class PathOptProblem:
             for s, (_, pt, cv, j) in enumerate(found):
                 pts[s], block[3 * Kp + s], block[4 * Kp + s], source[s] = pt, cv, 1.0, j
             block[: 3 * Kp] = pts.T.reshape(-1, order="F")
-            off = base + self._point_offsets[c]
-            p[off : off + 5 * Kp] = block
+            p[self.form.slices[("points", c)]] = block
             self._point_source[c] = source
 
     def _corner_inputs(self, x, c):
@@ -477,9 +1007,10 @@ class PathOptProblem:
         import scipy.sparse as sp
 
         x = np.asarray(x, dtype=float)
-        rho = p[self._rho_slice]
-        point_par = p[self._point_slice]
+        sl = self.form.slices
+        rho = p[sl["rho"]]
         Kp = self.options.mesh_points
+        types = _obstacle_types()
         m_total, m_mesh = self._margin_total, self.options.margin
         values, rows, cols, data, groups, bias, index = [], [], [], [], [], [], []
         cache = {}
@@ -492,7 +1023,7 @@ class PathOptProblem:
         for gi, grp in enumerate(self.groups):
             if grp.name != "clearance" or not active[grp.start]:
                 continue
-            c, j = grp.corner, grp.obstacle
+            c = grp.corner
             cc = self._corner(c)
             if c not in cache:
                 vals, xcols = self._corner_inputs(x, c)
@@ -500,13 +1031,16 @@ class PathOptProblem:
                 Q, dQ = ev(*vals)
                 cache[c] = (vals, Q, dQ, xcols)
             vals, Q, dQ, xcols = cache[c]
-            if j >= 0:
-                obs = self.scene.obstacles[j]
+            if grp.kind != "mesh":
                 K = len(Q)
+                cls = types[grp.kind]
+                block = sl[("theta", c, grp.kind)]
+                off = block.start + grp.slot * cls.N_PARAMS
+                theta = p[off : off + cls.N_PARAMS]
                 ev = cc.evaluator(
-                    ("gradient", obs.content_key), lambda o=obs, cc=cc: cc.pieces_gradient(o)
+                    ("gradient", grp.kind), lambda k=cls, cc=cc: cc.pieces_gradient(k)
                 )
-                v, G = ev(Q, rho[c], m_total)
+                v, G = ev(Q, rho[c], m_total, theta)
                 # d v_k / d inputs = G_k . d Q_k / d inputs; vec(Q) is column-major
                 keep = np.flatnonzero(v < band)
                 J = None
@@ -515,8 +1049,7 @@ class PathOptProblem:
                     J = np.einsum("ma,mai->mi", G[keep], dQk)
             else:
                 K = Kp
-                off = self._point_offsets[c]
-                blk = point_par[off : off + 5 * Kp]
+                blk = p[sl[("points", c)]]
                 P_pts = blk[: 3 * Kp].reshape(3, Kp, order="F")
                 ev = cc.evaluator(("point_jac", Kp), lambda cc=cc: cc.point_pieces_jacobian(Kp))
                 v, Jn = ev(*vals[:3], P_pts, blk[3 * Kp : 4 * Kp], blk[4 * Kp :], m_mesh)
@@ -561,14 +1094,19 @@ class PathOptProblem:
         for c in range(self.n_corners):
             q = pts[self._corner_offsets[c] : self._corner_offsets[c + 1]]
             near[c] = set(self.scene.nearby(q.min(axis=0), q.max(axis=0), reach).tolist())
+        self._assign_slots(pts)
+        for name, n in self.layout.slots:
+            ids = set(self._by_type[name])
+            if len(ids) > n and any(len(ids & near[c]) > n for c in near):
+                self.slot_overflow = True
         for grp in self.groups:
             if grp.name != "clearance":
                 continue
-            if grp.obstacle < 0:  # the surface-point row: on when a mesh is near
+            if grp.kind == "mesh":  # the surface-point row: on when a mesh is near
                 if not any(j in near[grp.corner] for j in self.mesh_ids):
                     mask[grp.start : grp.stop] = False
-            elif grp.obstacle not in near[grp.corner]:
-                mask[grp.start : grp.stop] = False
+            elif self._slot_obstacle[(grp.corner, grp.kind, grp.slot)] not in near[grp.corner]:
+                mask[grp.start : grp.stop] = False  # far, or an empty slot
         return mask
 
     def bounds(self, active) -> tuple[np.ndarray, np.ndarray]:
@@ -615,8 +1153,8 @@ class PathOptProblem:
         for gi, grp in enumerate(self.groups):
             if grp.start <= row < grp.stop:
                 unit = " m" if grp.name == "clearance" else ""
-                label = grp.labels[row - grp.start]
-                if grp.name == "clearance" and grp.obstacle < 0:  # name the mesh
+                label = self.row_label(grp, row - grp.start)
+                if grp.name == "clearance" and grp.kind == "mesh":  # name the mesh
                     v = np.asarray(self.pieces_fn(x, p)).reshape(-1)[self.piece_group == gi]
                     j = int(self._point_source[grp.corner][int(np.argmin(v))])
                     if j >= 0:
@@ -721,10 +1259,22 @@ def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_
     solver, built = get_solver(problem, initial, opts)
     timings["build_s"] = solver.build_time_s if built else 0.0
     t0 = time.perf_counter()
+    solver.po.slot_overflow = False
     out = solver.solve(solver.po.x_from_path(initial), initial, opts)
-    t_solve = time.perf_counter() - t0
+    rebuild = 0.0
+    if solver.po.slot_overflow and not opts.slots:
+        # a corner came near more obstacles of a type than it has slots: again, with a
+        # slot for every obstacle (another layout, cached like the first)
+        every = max(len(ids) for ids in solver.po._by_type.values())
+        opts = dataclasses.replace(opts, slots=every)
+        solver, built = get_solver(problem, initial, opts)
+        rebuild = solver.build_time_s if built else 0.0
+        timings["build_s"] += rebuild
+        out = solver.solve(solver.po.x_from_path(initial), initial, opts)
+    t_solve = time.perf_counter() - t0 - rebuild
     timings["solve_s"] = t_solve
     stats = {**solver_stats(out, t_solve), "k": initial.k, "warm_start": warm}
+    stats["slots"] = ", ".join(f"{n} {name.lower()}" for name, n in solver.po.layout.slots)
     return plan_from_solution(
         problem, solver.po, out, initial, ref_curve, timings, stats, label, t_solve
     )
