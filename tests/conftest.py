@@ -14,6 +14,18 @@ settings.register_profile("hrm_opt", derandomize=True, deadline=None, print_blob
 settings.load_profile("hrm_opt")
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def pytest_configure(config):
+    """The suite never touches the user's cache of built functions: one fresh cache
+    folder per test session (subprocesses inherit it), unless one is set already."""
+    import os
+    import tempfile
+
+    if "HRM_OPT_CACHE_DIR" not in os.environ:
+        os.environ["HRM_OPT_CACHE_DIR"] = tempfile.mkdtemp(prefix="hrm_opt_cache_")
+
+
 URDF_DIR = ROOT / "models" / "urdf"
 DATA = Path(__file__).resolve().parent / "data"
 
