@@ -16,7 +16,7 @@ Sections
     Whole-path 3DSE clearance with coal, 20 corners vs 50 cylinders (target 5 ms).
 ``methods``
     ``geometric`` on ``paper_cylinders`` (target 50 ms, reference planning excluded and
-    reported apart) and ``blade_row``; ``nlp`` (target 300 ms) and ``sqp`` (target
+    reported apart) and ``blade_row``; ``nlp`` (target 150 ms) and ``sqp`` (target
     100 ms) on ``paper_cylinders`` warm-started from the reference with the CasADi
     functions built once; the certifier.
 ``scan``
@@ -27,6 +27,12 @@ Sections
     toppra with 18 joint DOF, 24 cable speed and acceleration constraints and the
     platform limits on the paper_cylinders traverse, 200 gridpoints (target 50 ms) and
     1000 (the 200-point duration should be within 2 %).
+``cache``
+    What a user waits for (issue 13): for ``sqp`` and ``nlp`` on ``paper_cylinders``, the
+    cold build in a fresh process with an empty disk cache (target 1.5 s), the load from
+    the disk cache in another fresh process (target 0.2 s), and whole ``hrm-opt solve``
+    processes with a warm cache, ``geometric`` / ``sqp`` / ``nlp`` alternating, with the
+    ratios to ``geometric`` (targets 2x for ``sqp``, 2.5x for ``nlp``).
 ``batch``
     Batch throughput (runs/s, one worker process per run) with 1 and 2 workers.
 ``table_iii``
@@ -49,7 +55,8 @@ import numpy as np
 __all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
 
 SECTIONS = (
-    "kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii", "batch",
+    "kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii", "cache",
+    "batch",
 )  # fmt: skip
 
 
@@ -222,7 +229,7 @@ def bench_methods(repeats: int) -> list[Measurement]:
                    reference_planning_ms=1e3 * float(np.median(ref)), status=plans[-1].status.value)
         )  # fmt: skip
     for name, fn, opts, target in (
-        ("nlp", solve_nlp, NlpOptions(warm_start="reference"), 300.0),
+        ("nlp", solve_nlp, NlpOptions(warm_start="reference"), 150.0),
         ("sqp", solve_sqp, SqpOptions(warm_start="reference"), 100.0),
     ):
         t0 = time.perf_counter()
@@ -321,6 +328,67 @@ def bench_timing(repeats: int) -> list[Measurement]:
     return out
 
 
+_BUILD_PROBE = """
+import json, sys, time
+t0 = time.perf_counter()
+import hrm_opt
+r = hrm_opt.solve(hrm_opt.load_problem("paper_cylinders"), sys.argv[1])
+print(json.dumps({"status": r.status.value, "build_s": r.timings.get("build_s", 0.0),
+                  "process_s": time.perf_counter() - t0}))
+"""
+
+
+def bench_cache(repeats: int) -> list[Measurement]:
+    """Cold build, disk-cache load and whole ``hrm-opt solve`` processes (see the module
+    docstring); every process is a fresh interpreter, as a user's command is."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
+    def probe(method, folder):
+        env = {**os.environ, "HRM_OPT_CACHE_DIR": folder}
+        env.pop("HRM_OPT_CACHE", None)
+        out = subprocess.run([sys.executable, "-c", _BUILD_PROBE, method], env=env,
+                             capture_output=True, text=True, check=True)  # fmt: skip
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    n = max(3, repeats // 3)
+    out = []
+    for method in ("sqp", "nlp"):
+        cold, load = [], []
+        for _ in range(n):
+            with tempfile.TemporaryDirectory() as folder:
+                cold.append(probe(method, folder)["build_s"])
+                load.append(probe(method, folder)["build_s"])
+        out.append(_stats("cache", f"{method}: cold build per robot (empty disk cache)", cold,
+                          1500.0))  # fmt: skip
+        out.append(_stats("cache", f"{method}: load from the disk cache (new process)", load,
+                          200.0))  # fmt: skip
+    with tempfile.TemporaryDirectory() as folder:
+        env = {**os.environ, "HRM_OPT_CACHE_DIR": folder}
+        env.pop("HRM_OPT_CACHE", None)
+        cmd = [sys.executable, "-m", "hrm_opt.apps.cli", "solve", "paper_cylinders", "--method"]
+        for method in ("sqp", "nlp"):  # fill the cache
+            subprocess.run(cmd + [method], env=env, capture_output=True, check=False)
+        walls: dict = {"geometric": [], "sqp": [], "nlp": []}
+        for _ in range(n):
+            for method in walls:  # alternating, so load changes hit all alike
+                t0 = time.perf_counter()
+                subprocess.run(cmd + [method], env=env, capture_output=True, check=False)
+                walls[method].append(time.perf_counter() - t0)
+    geo = float(np.median(walls["geometric"]))
+    for method, target in (("geometric", None), ("sqp", 2.0), ("nlp", 2.5)):
+        ratio = float(np.median(walls[method])) / geo
+        ratios = [w / g for w, g in zip(walls[method], walls["geometric"], strict=True)]
+        out.append(
+            _stats("cache", f"whole `hrm-opt solve paper_cylinders --method {method}`, warm cache",
+                   walls[method], None if target is None else target * geo * 1e3,
+                   ratio_to_geometric=ratio, ratio_range=[min(ratios), max(ratios)])
+        )  # fmt: skip
+    return out
+
+
 def bench_batch(repeats: int) -> list[Measurement]:
     """Batch throughput (runs/s) with 1 and 2 workers: geometric on a cylinders family."""
     import tempfile
@@ -385,6 +453,7 @@ _RUNNERS = {
     "scan": bench_scan,
     "timing": bench_timing,
     "table_iii": bench_table_iii,
+    "cache": bench_cache,
     "batch": bench_batch,
 }
 

@@ -503,7 +503,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve_p.add_argument("--seed", type=int, default=None, help="random seed")
     solve_p.add_argument("--json", metavar="FILE", help="write the JSON result here")
     solve_p.add_argument(
-        "--qp-solver", default=None, help="QP backend of the sqp method (qpsolvers name)"
+        "--qp-solver",
+        default=None,
+        help="QP backend of the sqp method: auto (daqp, piqp for elastic QPs) or a qpsolvers name",
     )
     solve_p.add_argument(
         "--timing", action="store_true", help="time-parametrise the certified path (toppra)"

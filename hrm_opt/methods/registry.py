@@ -88,6 +88,11 @@ class Method:
         One line: what it is.
     module : str
         Module that registered it (imported by batch workers before solving).
+    prebuild : callable or None
+        ``prebuild(problem, options, seed) -> seconds``: build (or load) what ``solve``
+        would build for this problem, without solving - its CasADi functions, into the
+        disk cache (:mod:`hrm_opt.cache`); ``hrm-opt batch --prebuild`` calls it before
+        the workers start. None for methods that build nothing worth sharing.
     """
 
     name: str
@@ -97,6 +102,7 @@ class Method:
     color: str
     summary: str = ""
     module: str = ""
+    prebuild: Callable | None = None
 
     @property
     def color_int(self) -> int:
@@ -116,6 +122,7 @@ def register_method(
     color: str,
     summary: str = "",
     module: str | None = None,
+    prebuild: Callable | None = None,
 ) -> Method:
     """Register a method (at the end of its module); returns the registration.
 
@@ -134,6 +141,8 @@ def register_method(
     summary : str
     module : str, optional
         Defaults to the module of ``solve``.
+    prebuild : callable, optional
+        See :attr:`Method.prebuild`.
 
     Raises
     ------
@@ -164,7 +173,9 @@ def register_method(
         and all(c in hexdigits for c in color[1:])
     ):
         raise BadInputError(f"must be '#rrggbb', got {color!r}", field="color")
-    method = Method(name, kind, options, solve, color.lower(), summary, module or solve.__module__)
+    method = Method(
+        name, kind, options, solve, color.lower(), summary, module or solve.__module__, prebuild
+    )
     old = _REGISTRY.get((kind, name))
     if old is not None and old.module != method.module:
         raise BadInputError(

@@ -52,7 +52,7 @@ def test_paper_claims_on_paper_cylinders(results):
 def test_solver_statistics_reported(results):
     nlp, sqp = results["nlp"].stats, results["sqp"].stats
     assert nlp["solver"] == "ipopt" and nlp["iterations"] > 0 and "solver_status" in nlp
-    assert sqp["qp_count"] > 0 and sqp["solver"].startswith("sqp/osqp")
+    assert sqp["qp_count"] > 0 and sqp["solver"] == "sqp/daqp+piqp"  # the measured defaults
     for s in (nlp, sqp):
         assert s["constraint_violation"] <= 1e-5
         assert s["solver_time_s"] >= 0 and s["python_time_s"] >= 0

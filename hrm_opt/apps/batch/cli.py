@@ -111,6 +111,16 @@ def _cmd_batch(args) -> int:
         raise BadInputError(
             f"nothing to run: the methods do not apply ({pairs})", field="--methods"
         )
+    if args.prebuild:
+        from hrm_opt.apps.batch.run import prebuild
+
+        done = prebuild(plan.runs)
+        print(
+            f"prebuild: {done['pairs']} problem/method pairs in {done['elapsed_s']:.1f} s "
+            f"({done['built_s']:.1f} s building, the rest loading and warm starts); "
+            "the workers load them from the cache",
+            file=sys.stderr,
+        )
     on_start, progress, close = _progress_bar(args.quiet)
     try:
         report = run_batch(plan.runs, args.db, options, on_start=on_start, progress=progress)
@@ -220,6 +230,11 @@ def register(sub) -> None:
         help="wall-clock limit per run, worker start-up included [s]",
     )
     b.add_argument("--retry-errors", action="store_true", help="run again the runs stored as error")
+    b.add_argument(
+        "--prebuild",
+        action="store_true",
+        help="build the optimisers' functions into the disk cache before the workers start",
+    )
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=_cmd_batch)
 

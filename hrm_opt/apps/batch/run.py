@@ -14,6 +14,7 @@ progress bar).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -23,7 +24,7 @@ from hrm_opt.apps.batch.plan import RunSpec
 from hrm_opt.apps.batch.store import ResultStore, RunRecord, check_store
 from hrm_opt.exceptions import BadInputError
 
-__all__ = ["BatchOptions", "BatchReport", "run_batch"]
+__all__ = ["BatchOptions", "BatchReport", "run_batch", "prebuild"]
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,63 @@ def _record(spec: RunSpec, outcome: dict) -> RunRecord:
         finished_at=str(outcome.get("finished_at", "")),
         wall_time_s=float(outcome.get("wall_time_s", math.nan)),
     )
+
+
+def prebuild(runs: Sequence[RunSpec], progress: Callable[[str, float], None] | None = None) -> dict:
+    """Fill the disk cache before the workers start (``hrm-opt batch --prebuild``).
+
+    For every distinct (problem, method, options) of ``runs`` whose method has a
+    ``prebuild`` hook (:attr:`hrm_opt.methods.registry.Method.prebuild`: ``nlp``, ``sqp``),
+    the hook builds - or loads, when another batch built it before - that method's
+    functions, in this process and one after the other, so the worker processes only
+    load them (:mod:`hrm_opt.cache`; a worker whose run needs another node count builds
+    that one itself, once for every later run). Workers of a remote Dask cluster share it
+    only through a common ``HRM_OPT_CACHE_DIR``.
+
+    Parameters
+    ----------
+    runs : sequence of RunSpec
+    progress : callable, optional
+        ``progress(label, seconds)`` after each one.
+
+    Returns
+    -------
+    dict
+        ``{"pairs": n, "built_s": seconds spent building, "elapsed_s": wall time}``.
+    """
+    import importlib
+    import time
+    from pathlib import Path
+
+    from hrm_opt.methods.options import parse_options
+    from hrm_opt.methods.registry import get_method
+    from hrm_opt.problem.problem import parse_problem
+
+    t0 = time.perf_counter()
+    seen, built, pairs = set(), 0.0, 0
+    for r in runs:
+        key = (r.problem_hash, r.method, json.dumps(r.options, sort_keys=True, default=str))
+        if key in seen:
+            continue
+        seen.add(key)
+        if r.method_module:
+            importlib.import_module(r.method_module)
+        base = Path(r.base_dir) if r.base_dir else None
+        problem = parse_problem(r.text, source=r.source, base_dir=base)
+        entry = get_method(r.method, problem.task.kind)
+        if entry.prebuild is None:
+            continue
+        options = {**problem.method_options(r.method), **(r.options or {})}
+        opts = parse_options(entry.options, options, f"methods.{r.method}")
+        try:
+            dt = float(entry.prebuild(problem, opts, r.seed))
+        except Exception:  # the run itself will report what is wrong
+            dt = 0.0
+        built += dt
+        pairs += 1
+        if progress is not None:
+            progress(f"{r.method} on {r.problem}", dt)
+    return {"pairs": pairs, "built_s": built, "elapsed_s": time.perf_counter() - t0}
 
 
 def run_batch(

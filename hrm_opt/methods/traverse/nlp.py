@@ -26,6 +26,7 @@ from hrm_opt.methods.traverse.path_problem import (
     PathOptOptions,
     PathOptProblem,
     cached_solver,
+    prebuild_path_problem,
     solve_path_problem,
 )
 
@@ -168,6 +169,12 @@ def solve_nlp(problem, options=None, seed: int = 0) -> PathPlan:
     return solve_path_problem(problem, opts, seed, get_solver, "IPOPT", _stats)
 
 
+def prebuild_nlp(problem, options=None, seed: int = 0) -> float:
+    """Build (or load) the IPOPT solver for ``problem`` without solving; seconds taken."""
+    opts = as_options(NlpOptions, options, "methods.nlp")
+    return prebuild_path_problem(problem, opts, seed, get_solver)
+
+
 def _stats(out: dict, t_solve: float) -> dict:
     return {
         "solver": "ipopt",
@@ -188,4 +195,5 @@ register_method(
     solve_nlp,
     color="#2ca02c",
     summary="the path problem with 3DSE clearance rows, IPOPT through CasADi",
+    prebuild=prebuild_nlp,
 )

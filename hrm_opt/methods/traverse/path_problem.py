@@ -59,6 +59,7 @@ __all__ = [
     "RowGroup",
     "plan_from_solution",
     "solve_path_problem",
+    "prebuild_path_problem",
     "cached_solver",
 ]
 
@@ -1229,6 +1230,19 @@ def cached_solver(kind: str, problem, initial: NodePath, key_options, build):
         _SOLVERS.pop(next(iter(_SOLVERS)))
     _SOLVERS[key] = solver
     return solver, True
+
+
+def prebuild_path_problem(problem, opts, seed: int, get_solver) -> float:
+    """Build (or load) an optimiser's functions for a problem without solving it: the warm
+    start fixes the node count and the slots, then ``get_solver`` builds what the solve
+    would; returns the seconds it took (0 when nothing was there to build)."""
+    from hrm_opt.methods.warm_start import initial_path
+
+    initial, _, _, _ = initial_path(problem, opts.warm_start, seed)
+    if initial is None:
+        return 0.0
+    solver, built = get_solver(problem, initial, opts)
+    return solver.build_time_s if built else 0.0
 
 
 def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_stats) -> PathPlan:
