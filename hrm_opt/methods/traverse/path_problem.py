@@ -551,10 +551,14 @@ class PathFormulation:
         k, prefix = lay.k, lay.prefix
         types = _obstacle_types()
         n_fixed = prefix + 2  # the virtual node and T_0 .. T_prefix
-        by_key = {}
-        for g in self.groups:
+        by_key, group_of = {}, {}
+        for gi, g in enumerate(self.groups):
+            group_of[g.start] = gi
             if g.name == "clearance":
                 by_key[(g.corner, g.kind, g.slot)] = g.start
+        piece_start = {}
+        for j, gi in enumerate(self.piece_group):
+            piece_start.setdefault(int(gi), j)
 
         def xcols(c, with_f):
             cols = []
@@ -587,7 +591,16 @@ class PathFormulation:
 
                 nz = 10 if last else 9
                 reduce = [False] * (nz // 3 + (1 if last else 0)) + [False, True, False]
+                n_par = cls.N_PARAMS
+                rows = np.array([by_key[(c, name, s)] for c, s in calls])
                 out.append({
+                    "kind": cls, "corner": cc,
+                    "corners": np.array([c for c, _ in calls]),
+                    "slots": np.array([s for _, s in calls]),
+                    "theta_at": np.array([sl[("theta", c, name)].start + s * n_par
+                                          for c, s in calls]),
+                    "groups": np.array([group_of[r] for r in rows]),
+                    "piece_start": np.array([piece_start[group_of[r]] for r in rows]),
                     "fn": cc.row(cls), "pieces": cc.node_pieces(cls), "nz": nz,
                     "derivatives": cc.row_derivatives(cls),
                     "reduce": reduce,
@@ -609,6 +622,7 @@ class PathFormulation:
                 return [*tri, pts, cov, act, P[sl["margin"]]]
 
             out.append({
+                "corners": np.array(corners),
                 "fn": self.corner_mid.point_row(Kp), "pieces": self.corner_mid.point_pieces(Kp),
                 "derivatives": self.corner_mid.row_derivatives(Kp),
                 "nz": 9, "reduce": [False] * 6 + [True],
@@ -988,10 +1002,13 @@ class PathOptProblem:
         return vals, np.array(cols)
 
     def active_pieces(self, x, p, active, band: float = np.inf, jacobian: bool = True):
-        """Clearance pieces of the active (corner, obstacle) pairs, evaluated pair by pair.
+        """Clearance pieces of the active (corner, obstacle) pairs.
 
         The same pieces as :attr:`pieces_fn` (tested equal), but only for the pairs in
-        force, so the cost follows the nearby obstacles and not the whole scene.
+        force, so the cost follows the nearby obstacles and not the whole scene. The
+        analytic pairs are evaluated together, one mapped call per corner kind and
+        obstacle type (the corners' samples and their Jacobians, then the pieces and
+        their gradients), and chained in numpy.
 
         Returns
         -------
@@ -1008,83 +1025,159 @@ class PathOptProblem:
         import scipy.sparse as sp
 
         x = np.asarray(x, dtype=float)
-        sl = self.form.slices
-        rho = p[sl["rho"]]
-        Kp = self.options.mesh_points
-        types = _obstacle_types()
-        m_total, m_mesh = self._margin_total, self.options.margin
-        values, rows, cols, data, groups, bias, index = [], [], [], [], [], [], []
-        cache = {}
         if not hasattr(self, "_piece_start"):
             self._piece_start = {
                 gi: int(np.flatnonzero(self.piece_group == gi)[0])
                 for gi in np.unique(self.piece_group)
             }
-        m = 0
-        for gi, grp in enumerate(self.groups):
-            if grp.name != "clearance" or not active[grp.start]:
+            self._row_group = {g.start: gi for gi, g in enumerate(self.groups)}
+        parts = []  # (values (R,), jac (R, nz) or None, xcols (R, nz), group, bias, index)
+        for blk in self.form.blocks:
+            calls = np.flatnonzero(active[blk["rows"]])
+            if not len(calls):
                 continue
-            c = grp.corner
-            cc = self._corner(c)
-            if c not in cache:
-                vals, xcols = self._corner_inputs(x, c)
-                ev = cc.evaluator("points_jacobian", lambda cc=cc: cc.points_jacobian)
-                Q, dQ = ev(*vals)
-                cache[c] = (vals, Q, dQ, xcols)
-            vals, Q, dQ, xcols = cache[c]
-            if grp.kind != "mesh":
-                K = len(Q)
-                cls = types[grp.kind]
-                block = sl[("theta", c, grp.kind)]
-                off = block.start + grp.slot * cls.N_PARAMS
-                theta = p[off : off + cls.N_PARAMS]
-                ev = cc.evaluator(
-                    ("gradient", grp.kind), lambda k=cls, cc=cc: cc.pieces_gradient(k)
-                )
-                v, G = ev(Q, rho[c], m_total, theta)
-                # d v_k / d inputs = G_k . d Q_k / d inputs; vec(Q) is column-major
-                keep = np.flatnonzero(v < band)
-                J = None
-                if jacobian and len(keep):
-                    dQk = np.stack([dQ[keep + K * a] for a in range(3)], axis=1)  # (M, 3, ni)
-                    J = np.einsum("ma,mai->mi", G[keep], dQk)
+            if "kind" in blk:
+                parts.append(self._block_pieces(blk, calls, x, p, band, jacobian))
             else:
-                K = Kp
-                blk = p[sl[("points", c)]]
-                P_pts = blk[: 3 * Kp].reshape(3, Kp, order="F")
-                ev = cc.evaluator(("point_jac", Kp), lambda cc=cc: cc.point_pieces_jacobian(Kp))
-                v, Jn = ev(*vals[:3], P_pts, blk[3 * Kp : 4 * Kp], blk[4 * Kp :], m_mesh)
-                keep = np.flatnonzero(v < band)
-                J = None
-                if jacobian and len(keep):  # the smooth form covers the full corner: no f
-                    J = np.zeros((len(keep), len(xcols)))
-                    J[:, :9] = Jn.reshape(Kp, 9)[keep]
+                parts.append(self._mesh_pieces(blk, calls, x, p, band, jacobian))
+        parts = [q for q in parts if len(q[0])]
+        none = np.zeros(0, dtype=int)
+        if not parts:
+            jac = sp.csr_matrix((0, len(x))) if jacobian else None
+            return np.zeros(0), jac, none, np.zeros(0), none
+        values = np.concatenate([q[0] for q in parts])
+        jac = None
+        if jacobian:  # blocks differ in the width of z (9, or 10 with f): pad
+            width = max(q[2].shape[1] for q in parts)
+            J = np.concatenate([np.pad(q[1], ((0, 0), (0, width - q[1].shape[1]))) for q in parts])
+            cols = np.concatenate(
+                [np.pad(q[2], ((0, 0), (0, width - q[2].shape[1])), constant_values=-1)
+                 for q in parts]
+            )  # fmt: skip
+            r, c = np.nonzero(cols >= 0)
+            jac = sp.csr_matrix((J[r, c], (r, cols[r, c])), shape=(len(values), len(x)))
+        group = np.concatenate([q[3] for q in parts])
+        return (values, jac, group, np.concatenate([q[4] for q in parts]),
+                np.concatenate([q[5] for q in parts]))  # fmt: skip
+
+    def _mapped(self, key, fn, n):
+        """An :class:`Evaluator` of ``fn`` mapped over ``n`` calls (made once per key and
+        per power of two ``>= n``); returns ``(evaluator, padded n)``."""
+        from hrm_opt.constraints.numeric import Evaluator
+
+        size = 1 << max(0, int(n) - 1).bit_length()
+        cache = self.form.__dict__.setdefault("_mapped_evaluators", {})
+        ev = cache.get((key, size))
+        if ev is None:
+            reduce = [False] * fn.n_in()
+            if key[0] == "pieces":  # the margin is shared
+                reduce[2] = True
+            ev = cache[(key, size)] = Evaluator(fn.map(size, reduce, [False] * fn.n_out()))
+        return ev, size
+
+    def _corner_samples(self, cc, corners, x, jacobian: bool):
+        """Samples ``Q (n, K, 3)`` and (with ``jacobian``) ``d vec(Q) / d z (n, 3, K, nz)``
+        of corners of one kind, and the ``x`` column of every ``z`` entry ``(n, nz)``."""
+        n = len(corners)
+        fn = cc.points_jacobian if jacobian else cc.points
+        ev, size = self._mapped(("points", cc.last, jacobian), fn, n)
+        nodes = np.vstack([self.fixed_nodes, x[:-1].reshape(-1, 3)])  # virtual, T_0, ...
+        c = np.asarray(corners + [corners[-1]] * (size - n))  # padded with the last
+        args = [nodes[c].T, nodes[c + 1].T, nodes[c + 2].T]
+        if cc.last:
+            args.append(np.full((1, size), x[-1]))
+        out = ev(*args)
+        xcols = self._corner_xcols(len(x))[np.asarray(corners)]
+        if not cc.last:
+            xcols = xcols[:, :9]
+        K, nz = cc.K, xcols.shape[1]
+        Q = out[0].reshape(K, size, 3)[:, :n].transpose(1, 0, 2)
+        dQ = None
+        if jacobian:
+            dQ = out[1].reshape(3 * K, size, nz)[:, :n].transpose(1, 0, 2).reshape(n, 3, K, nz)
+        return Q, dQ, xcols
+
+    def _corner_xcols(self, n_x: int) -> np.ndarray:
+        """``(k, 10)``: the ``x`` column of every entry of corner ``c``'s inputs
+        ``(t_prev, t_corner, t_next, f)``, -1 for the fixed nodes (see
+        :meth:`_corner_inputs`)."""
+        if getattr(self, "_xcols", None) is None:
+            rows = []
+            for c in range(self.n_corners):
+                cols = self._corner_inputs(np.zeros(n_x), c)[1]
+                rows.append(np.append(cols, n_x - 1) if len(cols) == 9 else cols)
+            self._xcols = np.array(rows)
+        return self._xcols
+
+    def _block_pieces(self, blk, calls, x, p, band, jacobian):
+        """The pieces (and gradients) of the active calls of one analytic block."""
+        cc, cls = blk["corner"], blk["kind"]
+        sl = self.form.slices
+        corner_of = blk["corners"][calls]
+        corners, inv = np.unique(corner_of, return_inverse=True)
+        Q, dQ, xcols = self._corner_samples(cc, corners.tolist(), x, jacobian)
+        M, K = len(calls), cc.K
+        fn = cc.pieces_gradient(cls) if jacobian else cc.pieces(cls)
+        ev, size = self._mapped(("pieces", cc.last, cls.__name__, jacobian), fn, M)
+        Qm = Q[inv]  # (M, K, 3)
+        q_in = np.zeros((K, 3 * size))
+        q_in[:, : 3 * M] = Qm.transpose(1, 0, 2).reshape(K, 3 * M)
+        rho = np.zeros(size)
+        rho[:M] = p[sl["rho"]][corner_of]
+        theta = np.empty((cls.N_PARAMS, size))
+        theta[:, M:] = cls.far_params()[:, None]
+        theta[:, :M] = p[blk["theta_at"][calls][:, None] + np.arange(cls.N_PARAMS)].T
+        out = ev(q_in, rho, self._margin_total, theta)
+        v = out[0][:, :M].T  # (M, K)
+        keep = v < band
+        m_idx, k_idx = np.nonzero(keep)
+        J = None
+        if jacobian:
+            G = out[1][:, : 3 * M].reshape(K, M, 3).transpose(1, 0, 2)  # (M, K, 3)
+            dQm = dQ[inv]  # (M, 3, K, nz)
+            J = np.einsum("ma,man->mn", G[m_idx, k_idx], dQm[m_idx, :, k_idx])
+        group = blk["groups"][calls][m_idx]
+        index = blk["piece_start"][calls][m_idx] + k_idx
+        bias = np.full(len(m_idx), math.log(K) / self.options.softmin_sharpness)
+        cols = xcols[inv][m_idx] if len(m_idx) else np.zeros((0, xcols.shape[1]), dtype=int)
+        return v[keep], J, cols, group, bias, index
+
+    def _mesh_pieces(self, blk, calls, x, p, band, jacobian):
+        """The surface-point pieces (and gradients) of the active corners."""
+        sl = self.form.slices
+        Kp = self.options.mesh_points
+        cc = self.corner_mid
+        ev = cc.evaluator(("point_jac", Kp), lambda: cc.point_pieces_jacobian(Kp))
+        out = ([], [], [], [], [], [])
+        for j in calls:
+            c = int(blk["corners"][j])
+            vals, xcols = self._corner_inputs(x, c)
+            blkp = p[sl[("points", c)]]
+            P_pts = blkp[: 3 * Kp].reshape(3, Kp, order="F")
+            v, Jn = ev(*vals[:3], P_pts, blkp[3 * Kp : 4 * Kp], blkp[4 * Kp :], self.options.margin)
+            keep = np.flatnonzero(v < band)
             if not len(keep):
                 continue
-            values.append(v[keep])
-            index.append(self._piece_start[gi] + keep)
-            groups.append(np.full(len(keep), gi))
-            bias.append(np.full(len(keep), math.log(K) / self.options.softmin_sharpness))
-            if jacobian:
-                free = xcols >= 0
-                r, ci = np.nonzero(J[:, free])
-                rows.append(r + m)
-                cols.append(xcols[free][ci])
-                data.append(J[:, free][r, ci])
-            m += len(keep)
-        if not values:
-            empty = np.zeros(0)
-            jac = sp.csr_matrix((0, len(x))) if jacobian else None
-            none = np.zeros(0, dtype=int)
-            return empty, jac, none, empty, none
-        values = np.concatenate(values)
-        jac = None
+            gi = self._row_group[int(blk["rows"][j])]
+            out[0].append(v[keep])
+            if jacobian:  # the smooth form covers the full corner: no f
+                J = np.zeros((len(keep), len(xcols)))
+                J[:, :9] = Jn.reshape(Kp, 9)[keep]
+                out[1].append(J)
+            out[2].append(np.repeat(xcols[None], len(keep), axis=0))
+            out[3].append(np.full(len(keep), gi))
+            out[4].append(np.full(len(keep), math.log(Kp) / self.options.softmin_sharpness))
+            out[5].append(self._piece_start[gi] + keep)
+        if not out[0]:
+            e = np.zeros(0)
+            return e, None, np.zeros((0, 9), dtype=int), e.astype(int), e, e.astype(int)
+        width = max(c.shape[1] for c in out[2])
+        cols = [np.pad(c, ((0, 0), (0, width - c.shape[1])), constant_values=-1) for c in out[2]]
+        J = None
         if jacobian:
-            jac = sp.csr_matrix(
-                (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
-                shape=(m, len(x)),
-            )
-        return values, jac, np.concatenate(groups), np.concatenate(bias), np.concatenate(index)
+            J = np.concatenate([np.pad(a, ((0, 0), (0, width - a.shape[1]))) for a in out[1]])
+        return (np.concatenate(out[0]), J, np.concatenate(cols), np.concatenate(out[3]),
+                np.concatenate(out[4]), np.concatenate(out[5]))  # fmt: skip
 
     def active_rows(self, x) -> np.ndarray:
         """Boolean mask of the constraint rows in force at iterate ``x`` (broad phase)."""
