@@ -190,3 +190,19 @@ def test_slots_hold_the_nearest_obstacles(po_x):
         assert po.slot_obstacle(grp) == nearest
     po.active_rows(xx)
     assert po.slot_overflow  # paper_cylinders has corners near two posts
+
+
+@pytest.mark.parametrize("n_active", [1, 3])
+def test_few_active_pairs_equal_the_full_function(po_x, n_active):
+    """One or a few active pairs (mapped calls padded to a power of two) give the same
+    pieces and Jacobian rows as the full function."""
+    _, po, x, p = po_x
+    active = np.zeros(po.n_g, dtype=bool)
+    active[po.base_rows] = True
+    clear = [g for g in po.groups if g.name == "clearance"]
+    for g in clear[:: max(1, len(clear) // n_active)][:n_active]:
+        active[g.start] = True
+    v, J, grp, _, idx = po.active_pieces(x, p, active)
+    assert len(set(grp)) == n_active
+    np.testing.assert_allclose(v, np.asarray(po.pieces_fn(x, p)).ravel()[idx], atol=1e-12)
+    np.testing.assert_allclose(J.toarray(), np.asarray(po.jac_pieces_fn(x, p))[idx], atol=1e-12)

@@ -1128,12 +1128,12 @@ class PathOptProblem:
         theta[:, M:] = cls.far_params()[:, None]
         theta[:, :M] = p[blk["theta_at"][calls][:, None] + np.arange(cls.N_PARAMS)].T
         out = ev(q_in, rho, self._margin_total, theta)
-        v = out[0][:, :M].T  # (M, K)
+        v = out[0].reshape(K, size)[:, :M].T  # (M, K)
         keep = v < band
         m_idx, k_idx = np.nonzero(keep)
         J = None
         if jacobian:
-            G = out[1][:, : 3 * M].reshape(K, M, 3).transpose(1, 0, 2)  # (M, K, 3)
+            G = out[1].reshape(K, 3 * size)[:, : 3 * M].reshape(K, M, 3).transpose(1, 0, 2)
             dQm = dQ[inv]  # (M, 3, K, nz)
             J = np.einsum("ma,man->mn", G[m_idx, k_idx], dQm[m_idx, :, k_idx])
         group = blk["groups"][calls][m_idx]
