@@ -149,3 +149,30 @@ def test_view_bad_result_file(tmp_path):
     proc = run("view", str(ROOT / "problems" / "paper_sine.toml"), "--result", str(bad),
                "--html", str(tmp_path / "v.html"))  # fmt: skip
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_unknown_qp_solver_lists_the_installed_ones():
+    import qpsolvers
+
+    proc = run("solve", "paper_cylinders", "--method", "sqp", "--qp-solver", "nosuch")
+    assert proc.returncode == 2
+    line = proc.stderr.strip()
+    assert len(line.splitlines()) == 1 and "Traceback" not in line
+    assert "nosuch" in line and all(s in line for s in qpsolvers.available_solvers)
+
+
+def test_solve_prints_build_and_times_apart(tmp_path):
+    """A first solve announces its build on stderr; every solve prints its phases apart,
+    and a second process finds the functions in the disk cache."""
+    import os
+
+    env = {**os.environ, "HRM_OPT_CACHE_DIR": str(tmp_path / "cache")}
+    cmd = [sys.executable, "-m", "hrm_opt.apps.cli", "solve", "paper_cylinders", "--method", "sqp"]
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert first.returncode == 0, first.stderr
+    assert "building path-problem" in first.stderr and "(first use; cached in" in first.stderr
+    time_line = next(ln for ln in first.stdout.splitlines() if ln.startswith("time"))
+    for phase in ("total", "build", "reference", "warm start", "solve", "certify"):
+        assert phase in time_line
+    second = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert second.returncode == 0 and "building" not in second.stderr

@@ -174,9 +174,7 @@ def test_slots_hold_the_nearest_obstacles(po_x):
     problem, _, x, _ = po_x
     ref = reference_curve(problem)
     path = discretize(ref.curve, problem.robot.link_length, end=problem.task.goal)
-    po = PathOptProblem(
-        problem, path, PathOptOptions(envelope_samples=9, link_samples=7, slots=1)
-    )
+    po = PathOptProblem(problem, path, PathOptOptions(envelope_samples=9, link_samples=7, slots=1))
     assert dict(po.layout.slots)["Cylinder"] == 1
     xx = po.x_from_path(path)
     po.parameters(xx, path)

@@ -11,7 +11,7 @@ linearises the very same functions:
 * **bend** (:class:`~hrm_opt.constraints.path_rows.Bend`) at every node, including the
   first free one (against the heading);
 * **3DSE clearance** (:mod:`hrm_opt.constraints.corner_clearance`) - one row for every
-  corner and every *nearby* obstacle: for analytic shapes the soft minimum of the
+  corner and every obstacle *slot*: for analytic shapes the soft minimum of the
   sampled-boundary pieces ``sd_j(x_k) - d_w - m - rho``; for meshes the soft minimum of
   the smooth-form pieces ``g(T, p_j) - c_j - m`` at the surface's critical points
   ``p_j`` (cover radius ``c_j``), which are parameters refreshed between outer
@@ -23,10 +23,19 @@ Objective: ``w_length L f`` (the path length is ``(k - 1 + f) L``) plus
 ``delta_i = (T_{i+1} - 2 T_i + T_{i-1}) / L``) plus ``w_bend sum |delta_i|^2`` plus
 ``w_deviation sum |T_i - R_i|^2 / L^2`` (deviation from the reference nodes ``R_i``).
 
+**Built once per robot.** Everything that belongs to one problem - the obstacles' shapes
+and poses (:meth:`~hrm_opt.geometry.obstacles.Obstacle.params`), start, heading, goal,
+tolerance, margin, weights, reference nodes, the meshes' critical points - is a CasADi
+*parameter*. The functions depend only on a :class:`PathLayout` (robot sizes, node count,
+slots per obstacle type, samples), so every problem that fits the layout shares them
+(:class:`PathFormulation`, kept in memory and in the disk cache of :mod:`hrm_opt.cache`).
+Each corner has a fixed number of slots per analytic obstacle type, filled with its
+nearest obstacles of that type at every refresh (:attr:`PathOptOptions.slots`).
+
 "Nearby" obstacles are chosen per corner with coal's broad phase (the AABB of the
-corner's samples grown by ``near_distance``); rows of far pairs stay in the functions
-but are switched off through their bounds, so nothing is rebuilt between outer
-iterations. All CasADi functions are built once per problem and node count.
+corner's samples grown by ``near_distance``); rows of far pairs and empty slots stay in
+the functions but are switched off through their bounds, so nothing is rebuilt between
+outer iterations.
 """
 
 from __future__ import annotations
@@ -870,12 +879,6 @@ class PathOptProblem:
         if grp.name != "clearance" or grp.kind == "mesh":
             return -1
         return self._slot_obstacle.get((grp.corner, grp.kind, grp.slot), -1)
-
-    def _row_size(self, grp) -> int:
-        """Number of pieces of a clearance row (its soft minimum's bias is log of it)."""
-        if grp.kind != "mesh":
-            return self.samples_per_corner[grp.corner]
-        return self.options.mesh_points  # the surface-point row
 
     def _corner(self, c: int):
         return self.corner_last if c == self.n_corners - 1 else self.corner_mid
