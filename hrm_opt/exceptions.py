@@ -44,3 +44,28 @@ class UnsupportedModelError(BadInputError):
 
 class SolverError(HrmOptError, RuntimeError):
     """A numerical solver failed in a way that cannot be reported as a result."""
+
+
+class TimeLimitReached(HrmOptError):
+    """A run used up its time limit (raised between phases and inside solver callbacks by
+    :meth:`hrm_opt.methods.deadline.Deadline.check`; :func:`hrm_opt.solve` turns it into
+    a ``failed`` result).
+
+    Parameters
+    ----------
+    phase : str
+        What the run was doing when the limit was found reached, as a verb phrase
+        (``"building the path problem's rows functions"``).
+    limit_s : float
+        The time limit [s].
+    elapsed_s : float
+        Time since the run started [s].
+    """
+
+    def __init__(self, phase: str, limit_s: float, elapsed_s: float):
+        self.phase = phase
+        self.limit_s = float(limit_s)
+        self.elapsed_s = float(elapsed_s)
+        super().__init__(
+            f"time limit of {self.limit_s:g} s reached while {phase} (after {self.elapsed_s:.3g} s)"
+        )
