@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hrm_opt._files import atomic_write_text
+
 __all__ = ["Status", "Result", "PointOutcome"]
 
 
@@ -200,11 +202,9 @@ class Result:
         return json.dumps(self.to_dict(include_samples), indent=indent)
 
     def save(self, path: str | Path) -> None:
-        """Write the JSON result (atomically: a temporary file renamed into place)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(self.to_json())
-        tmp.replace(path)
+        """Write the JSON result (atomically: a temporary file renamed into place, removed
+        if the write fails)."""
+        atomic_write_text(path, self.to_json())
 
     @classmethod
     def from_dict(cls, d: dict) -> Result:

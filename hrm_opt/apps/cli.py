@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 
 from hrm_opt._version import __version__
+from hrm_opt.apps import outputs
 from hrm_opt.apps.batch import cli as _batch
 from hrm_opt.exceptions import BadInputError
 
@@ -87,16 +88,18 @@ def _cmd_model_info(args) -> int:
 def _cmd_model_write(args) -> int:
     from hrm_opt.robot.urdf import write_default_models
 
+    outputs.check_folder(args.folder, "folder")
     for path in write_default_models(args.folder):
         print(path)
     return EXIT_OK
 
 
 def _cmd_model_generate(args) -> int:
-    from pathlib import Path
-
+    from hrm_opt._files import atomic_write_text
     from hrm_opt.robot.urdf import HRMSpec, PlatformSpec, hrm_urdf
 
+    if args.output != "-":
+        outputs.check_writable(args.output, "--output")
     try:
         spec = HRMSpec(
             name=args.name,
@@ -111,9 +114,9 @@ def _cmd_model_generate(args) -> int:
     text = hrm_urdf(spec)
     if args.output == "-":
         sys.stdout.write(text)
-    else:
-        Path(args.output).write_text(text)
-    return EXIT_OK
+        return EXIT_OK
+    saved = outputs.save_and_tell(args.output, "--output", lambda p: atomic_write_text(p, text))
+    return EXIT_OK if saved.ok else EXIT_FAILED
 
 
 # ---------------------------------------------------------------- solve
@@ -127,6 +130,7 @@ def _cmd_solve(args) -> int:
             f"unknown method {args.method!r}; valid: {', '.join(known)} (`hrm-opt methods`)",
             field="--method",
         )
+    outputs.check_outputs({"--json": args.json, "--csv": args.csv, "--npz": args.npz})
     problem = load_problem(args.problem)
     options = problem.method_options(args.method)
     if args.qp_solver:
@@ -168,6 +172,7 @@ def _cmd_solve(args) -> int:
         print(f"tip error    {_mm(cert.get('tip_error_m'))}")
         print(f"deviation    {_mm(cert.get('deviation_m'))}")
     print(f"time         {format_timings(result.timings)}")
+    saved: list[outputs.SavedOutput] = []
     if timed is not None:
         state = timed.message if timed.success else f"{timed.status}: {timed.message}"
         print(f"timing       {state}")
@@ -175,15 +180,26 @@ def _cmd_solve(args) -> int:
             peaks = ", ".join(f"{k} {v:.3f}" for k, v in timed.utilisation.items())
             print(f"peak use     {peaks}")
             if args.csv:
-                timed.save_csv(args.csv, problem.robot)
-                print(f"csv          {args.csv}")
+                saved.append(outputs.save_and_tell(
+                    args.csv, "--csv", lambda p: timed.save_csv(p, problem.robot), ".csv"
+                ))  # fmt: skip
+                _say("csv", saved[-1])
             if args.npz:
-                timed.save_npz(args.npz)
-                print(f"npz          {args.npz}")
+                saved.append(outputs.save_and_tell(args.npz, "--npz", timed.save_npz, ".npz"))
+                _say("npz", saved[-1])
     if args.json:
-        result.save(args.json)
-        print(f"result       {args.json}")
+        saved.append(outputs.save_and_tell(args.json, "--json", result.save, ".json"))
+        _say("result", saved[-1])
+    if not all(s.ok for s in saved):
+        return EXIT_FAILED
     return EXIT_OK if result.success else EXIT_FAILED
+
+
+def _say(label: str, saved: outputs.SavedOutput, width: int = 12) -> None:
+    """The line naming a written output (where it is, if it could be written)."""
+    if saved.path is not None:
+        note = "" if saved.ok else "  (fallback, see the error above)"
+        print(f"{label:<{width}} {saved.path}{note}")
 
 
 #: The phases of a result's timings, in the order they happen, with their labels.
@@ -317,17 +333,24 @@ def _cmd_bench(args) -> int:
         raise BadInputError(
             f"unknown section {bad[0]!r} (known: {', '.join(SECTIONS)})", field="--only"
         )
+    outputs.check_outputs({"--json": args.json})
 
     def progress(section):
         if not args.json_only:
             print(f"running {section} ...", file=sys.stderr, flush=True)
 
     report = run_benchmarks(sections, quick=args.quick, progress=progress)
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(report, fh, indent=1)
     if not args.json_only:
         print(format_report(report))
+    if args.json:
+        from hrm_opt._files import atomic_write_text
+
+        text = json.dumps(report, indent=1)
+        saved = outputs.save_and_tell(
+            args.json, "--json", lambda p: atomic_write_text(p, text), ".json"
+        )
+        if not saved.ok:
+            return EXIT_FAILED
     return EXIT_OK
 
 
@@ -338,6 +361,7 @@ def _cmd_view(args) -> int:
     from hrm_opt.problem.problem import load_problem
     from hrm_opt.result import Result
 
+    outputs.check_outputs({"--html": args.html})
     problem = load_problem(args.problem)
     results = []
     for f in args.result or []:
@@ -360,9 +384,11 @@ def _cmd_view(args) -> int:
 
     view = view_results(problem, results, timed=timed)
     if args.html:
-        size = view.save_html(args.html)
-        print(f"html         {args.html}  ({size / 1024:.0f} KiB, opens without a server)")
-        return EXIT_OK
+        saved = outputs.save_and_tell(args.html, "--html", view.save_html, ".html")
+        if saved.path is not None:
+            size = saved.path.stat().st_size
+            print(f"html         {saved.path}  ({size / 1024:.0f} KiB, opens without a server)")
+        return EXIT_OK if saved.ok else EXIT_FAILED
     print(f"meshcat      {view.url}")
     if args.no_wait:
         return EXIT_OK
@@ -376,6 +402,9 @@ def _cmd_envelope(args) -> int:
     from hrm_opt.geometry.envelope import ALPHA_MAX
     from hrm_opt.geometry.pipeline import summarize
 
+    outputs.check_outputs(
+        {"--json": args.json, "--plot": args.plot}, formats={"--plot": outputs.PLOT_FORMATS}
+    )
     if not (0.0 <= args.alpha_deg <= math.degrees(ALPHA_MAX)):
         raise BadInputError(
             f"must be in [0, {math.degrees(ALPHA_MAX):.0f}] deg, got {args.alpha_deg:g}",
@@ -411,26 +440,33 @@ def _cmd_envelope(args) -> int:
     )
     if out["pipeline_over_3dse_area"]:
         print(f"ratio         pipeline / 3DSE area = {out['pipeline_over_3dse_area']:.3f}")
+    saved: list[outputs.SavedOutput] = []
     if args.json:
-        from pathlib import Path
+        from hrm_opt._files import atomic_write_text
 
-        Path(args.json).write_text(json.dumps(out, indent=2))
-        print(f"json          {args.json}")
+        text = json.dumps(out, indent=2)
+        saved.append(outputs.save_and_tell(
+            args.json, "--json", lambda p: atomic_write_text(p, text), ".json"
+        ))  # fmt: skip
+        _say("json", saved[-1], 13)
     if args.plot:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from hrm_opt.apps.plots import plot_envelope
+        from hrm_opt.apps.plots import plot_envelope, save_figure
 
         fig, ax = plt.subplots(figsize=(6, 5))
         plot_envelope(alpha, s.link_length, s.link_radius, ax=ax, show_pipeline=True)
         ax.set_title(f"3DSE, alpha = {args.alpha_deg:g} deg")
-        fig.savefig(args.plot, dpi=120, bbox_inches="tight")
+        saved.append(outputs.save_and_tell(
+            args.plot, "--plot", lambda p: save_figure(fig, p, dpi=120, bbox_inches="tight"),
+            ".png",
+        ))  # fmt: skip
         plt.close(fig)
-        print(f"plot          {args.plot}")
-    return EXIT_OK
+        _say("plot", saved[-1], 13)
+    return EXIT_OK if all(s.ok for s in saved) else EXIT_FAILED
 
 
 def _mm(x) -> str:

@@ -6,10 +6,12 @@ call these.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from hrm_opt._files import atomic_write
 from hrm_opt.geometry.corner_plane import _Corner2D
 from hrm_opt.geometry.envelope import (
     SafetyEnvelope,
@@ -20,7 +22,22 @@ from hrm_opt.geometry.envelope import (
 )
 from hrm_opt.geometry.pipeline import _capsule_boundary
 
-__all__ = ["plot_envelope"]
+__all__ = ["plot_envelope", "save_figure"]
+
+
+def save_figure(fig: Any, path: str | Path, **kwargs: Any) -> Path:
+    """Write a matplotlib figure to ``path`` whole or not at all (a temporary file
+    renamed into place); the format follows the name's ending (PNG without one).
+
+    Parameters
+    ----------
+    fig : matplotlib Figure
+    path : str or Path
+    **kwargs
+        Passed to ``Figure.savefig`` (``dpi``, ``bbox_inches``).
+    """
+    fmt = Path(path).suffix[1:].lower() or "png"
+    return atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, **kwargs))
 
 
 def plot_envelope(

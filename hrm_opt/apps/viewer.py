@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hrm_opt._files import atomic_write_text
+
 __all__ = ["SceneView", "ARM_COLOR", "view_results"]
 
 #: colour of the arm's links (the browser test looks for it)
@@ -265,9 +267,7 @@ class SceneView:
         text = self.html()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        atomic_write_text(path, text)
         return path.stat().st_size
 
 

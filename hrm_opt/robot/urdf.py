@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
+from hrm_opt._files import atomic_write_text
 from hrm_opt.exceptions import BadInputError
 
 __all__ = [
@@ -262,6 +263,6 @@ def write_default_models(folder: str | Path) -> list[Path]:
     paths = []
     for fname, spec in DEFAULT_MODELS.items():
         path = folder / fname
-        path.write_text(hrm_urdf(spec))
+        atomic_write_text(path, hrm_urdf(spec))
         paths.append(path)
     return paths

@@ -32,9 +32,11 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from hrm_opt._files import atomic_write
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.result import Status
 from hrm_opt.robot.cable import CableDrive, CableModel
@@ -173,14 +175,16 @@ class TimedTrajectory:
 
     def save_csv(self, path, robot) -> None:
         """CSV with a header naming every column with its unit."""
-        np.savetxt(path, self.table(), delimiter=",", header=",".join(self.header(robot)),
-                   comments="", fmt="%.9g")  # fmt: skip
+        table, header = self.table(), ",".join(self.header(robot))
+        atomic_write(path, lambda fh: np.savetxt(fh, table, delimiter=",", header=header,
+                                                 comments="", fmt="%.9g"))  # fmt: skip
 
     def save_npz(self, path) -> None:
-        np.savez_compressed(
-            path, t=self.t, q=self.q, qd=self.qd, cables=self.cables, cables_d=self.cables_d,
-            base=self.base, duration=self.duration,
-        )  # fmt: skip
+        """Compressed NumPy archive of ``t, q, qd, cables, cables_d, base, duration``
+        (written to ``path`` as given, also without an ``.npz`` ending)."""
+        arrays = dict(t=self.t, q=self.q, qd=self.qd, cables=self.cables,
+                      cables_d=self.cables_d, base=self.base, duration=self.duration)  # fmt: skip
+        atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays))
 
 
 # ---------------------------------------------------------------------- constraints
@@ -561,7 +565,8 @@ def plot_utilisation(traj: TimedTrajectory, limits: dict, path=None):
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=120)
+        fmt = Path(path).suffix[1:].lower() or "png"
+        atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, dpi=120))
         plt.close(fig)
     return fig
 

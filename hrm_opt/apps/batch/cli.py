@@ -24,6 +24,7 @@ import math
 import os
 import sys
 
+from hrm_opt.apps import outputs
 from hrm_opt.apps.batch.plan import collect_problems, parse_params, parse_seeds, plan_batch
 from hrm_opt.apps.batch.report import (
     GROUP_KEYS,
@@ -157,6 +158,9 @@ def _cmd_report(args) -> int:
         raise BadInputError(
             f"cannot group by {bad!r}; valid: {', '.join(GROUP_KEYS)}", field="--group-by"
         )
+    outputs.check_outputs(
+        {"--csv": args.csv, "--plot": args.plot}, formats={"--plot": outputs.PLOT_FORMATS}
+    )
     with ResultStore(args.db, readonly=True) as store:
         rows = store.rows()
     if not rows:
@@ -165,13 +169,20 @@ def _cmd_report(args) -> int:
     summary = summarize_rows(rows, group_by)
     print(format_summary(summary, group_by))
     print("(length and clearance over the successes, solve time over the runs not ending in error)")
+    saved = []
     if args.csv:
-        write_csv(args.csv, summary, group_by)
-        print(f"csv: {args.csv}")
+        saved.append(outputs.save_and_tell(
+            args.csv, "--csv", lambda p: write_csv(p, summary, group_by), ".csv"
+        ))  # fmt: skip
+        if saved[-1].path is not None:
+            print(f"csv: {saved[-1].path}")
     if args.plot:
-        plot_summary(args.plot, summary, group_by)
-        print(f"plot: {args.plot}")
-    return EXIT_OK
+        saved.append(outputs.save_and_tell(
+            args.plot, "--plot", lambda p: plot_summary(p, summary, group_by), ".png"
+        ))  # fmt: skip
+        if saved[-1].path is not None:
+            print(f"plot: {saved[-1].path}")
+    return EXIT_OK if all(s.ok for s in saved) else EXIT_FAILED
 
 
 def register(sub) -> None:

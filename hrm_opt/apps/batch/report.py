@@ -10,6 +10,7 @@ medians and 95th percentiles of path length, clearance and solve time
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hrm_opt._files import atomic_write_text
 from hrm_opt.exceptions import BadInputError
 
 __all__ = [
@@ -178,14 +180,16 @@ _CSV_COLUMNS = (
 
 def write_csv(path: str | Path, rows: Sequence[GroupSummary], group_by: Sequence[str]) -> None:
     """Write :func:`summarize_rows` as CSV: the group columns, then SI-unit figures
-    (medians as ``path_length_m`` etc., 95th percentiles as ``*_p95_*``; NaN empty)."""
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow([*group_by, *_CSV_COLUMNS])
-        for r in rows:
-            vals = [getattr(r, c) for c in _CSV_COLUMNS]
-            vals = ["" if isinstance(v, float) and not math.isfinite(v) else v for v in vals]
-            w.writerow([*r.key, *vals])
+    (medians as ``path_length_m`` etc., 95th percentiles as ``*_p95_*``; NaN empty).
+    Written atomically (a temporary file renamed into place)."""
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow([*group_by, *_CSV_COLUMNS])
+    for r in rows:
+        vals = [getattr(r, c) for c in _CSV_COLUMNS]
+        vals = ["" if isinstance(v, float) and not math.isfinite(v) else v for v in vals]
+        w.writerow([*r.key, *vals])
+    atomic_write_text(path, buf.getvalue())
 
 
 def plot_summary(path: str | Path, rows: Sequence[GroupSummary], group_by: Sequence[str]) -> None:
@@ -220,5 +224,9 @@ def plot_summary(path: str | Path, rows: Sequence[GroupSummary], group_by: Seque
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle(f"grouped by {', '.join(group_by)}; whiskers to the 95th percentile", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from hrm_opt.apps.plots import save_figure
+
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
