@@ -27,18 +27,27 @@ def initial_path(problem, warm_start: str, seed: int):
         from hrm_opt.methods.traverse.geometric import solve_geometric
 
         plan = solve_geometric(problem, None, seed)
+        tried = {"reference_s": plan.timings.get("reference_s", 0.0)}
+        # the geometric attempt is a phase of its own, also when it fails (then the
+        # reference is planned again below, with the problem's own seed and options)
+        tried["warm_start_s"] = time.perf_counter() - t0 - tried["reference_s"]
         if plan.path is not None:
-            timings = {"warm_start": "geometric", "reference_s": plan.timings.get("reference_s")}
-            timings["warm_start_s"] = plan.timings.get("build_s", 0.0) + plan.solve_time_s
-            return plan.path, plan.reference, timings, None
+            return plan.path, plan.reference, {"warm_start": "geometric", **tried}, None
+    else:
+        tried = {}
+    t1 = time.perf_counter()
     ref = reference_curve(problem)
     if not ref.ok:
-        return None, None, {"reference_s": time.perf_counter() - t0}, ref.message
+        timings = {**tried, "reference_s": tried.get("reference_s", 0.0)}
+        timings["reference_s"] += time.perf_counter() - t1
+        return None, None, timings, ref.message
     path = discretize(ref.curve, problem.robot.link_length, end=problem.task.goal)
     # the reference grazes the obstacles (it is planned without inflation); clearing the
     # 3DSE needs a slightly longer path, so give the optimiser one link of slack
     path = extend_path(path, problem.heading, 1)
-    return path, ref.curve, {"warm_start": "reference", "reference_s": ref.planning_time_s}, None
+    timings = {"warm_start": "reference", **tried}
+    timings["reference_s"] = tried.get("reference_s", 0.0) + time.perf_counter() - t1
+    return path, ref.curve, timings, None
 
 
 def extend_path(path: NodePath, heading, extra: int) -> NodePath:

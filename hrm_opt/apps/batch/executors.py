@@ -1,11 +1,14 @@
 """Where batch runs execute: a fresh worker process per run, locally or on Dask.
 
-Every run is solved in its own Python process (``python -m hrm_opt.apps.batch.executors``), which
-reads the run spec as JSON on stdin and writes ``{"result": ..., "versions": ...}`` as
-JSON on stdout. A worker that segfaults, is killed, or exceeds the timeout therefore
-takes nothing else down: :func:`run_in_subprocess` turns it into a result of status
-``error`` with a message ("worker died with signal 11 (SIGSEGV)", "timed out after
-30 s") and the batch goes on.
+Every run is solved in its own process, which writes ``{"result": ..., "versions": ...}``
+as JSON. A worker that segfaults, is killed, or exceeds the timeout therefore takes
+nothing else down: :func:`run_in_subprocess` turns it into a result of status ``error``
+with a message ("worker died with signal 11 (SIGSEGV)", "timed out after 30 s") and the
+batch goes on. On POSIX the process is forked from a server that has the libraries
+imported already (:mod:`hrm_opt.apps.batch.forkserver`, saving 0.5-1 s per run);
+elsewhere, or with ``HRM_OPT_BATCH_START=exec``, it is a new interpreter
+(``python -m hrm_opt.apps.batch.executors``) that reads the spec on stdin and writes
+the result on stdout.
 
 Two executors share the :class:`Executor` interface (``run(specs)`` yields one outcome
 per spec, in the order they finish):
@@ -43,10 +46,12 @@ import subprocess
 import sys
 import threading
 import time
+import traceback
 from collections.abc import Iterable, Iterator
 from datetime import datetime, timezone
 
 from hrm_opt._version import __version__
+from hrm_opt.apps.batch.forkserver import fork_server
 from hrm_opt.exceptions import BadInputError
 
 __all__ = [
@@ -118,17 +123,30 @@ def error_outcome(spec: dict, message: str, **extra) -> dict:
 
 
 # ---------------------------------------------------------------- one run, one process
-_LIVE: set[subprocess.Popen] = set()
+_LIVE: set = set()  # subprocess.Popen or _Forked
 _LIVE_LOCK = threading.Lock()
 
 
-def _kill(proc: subprocess.Popen) -> None:
+def _kill(proc) -> None:
+    """Kill a worker and whatever it started (it leads its own session)."""
     try:
-        os.killpg(proc.pid, signal.SIGKILL)  # the worker leads its own session
-    except (ProcessLookupError, PermissionError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    except OSError:  # not (yet) a session leader, or gone
         pass
-    except OSError:
+    try:
         proc.kill()
+    except OSError:
+        pass
+
+
+class _Forked:
+    """A forked worker, as :func:`_kill` and :func:`kill_running` see it."""
+
+    def __init__(self, pid: int):
+        self.pid = pid
+
+    def kill(self) -> None:
+        os.kill(self.pid, signal.SIGKILL)
 
 
 def kill_running() -> None:
@@ -174,6 +192,12 @@ def run_in_subprocess(spec: dict, timeout: float | None = None) -> dict:
             "wall_time_s": time.perf_counter() - t0,
         }
 
+    server = fork_server()
+    if server is not None:
+        try:
+            return _run_forked(server, spec, timeout, t0, done)
+        except OSError as exc:  # no server: a new interpreter for this run
+            log.warning("batch: %s; starting a new interpreter for the run", exc)
     try:
         payload = json.dumps(spec).encode()
         proc = subprocess.Popen(
@@ -218,6 +242,69 @@ def run_in_subprocess(spec: dict, timeout: float | None = None) -> dict:
     except Exception as exc:  # never let one run end the batch
         _kill(proc)
         return done(_error_result(spec, f"internal error of the executor: {exc!r}"))
+
+
+def _run_forked(server, spec: dict, timeout: float | None, t0: float, done) -> dict:
+    """One run in a child of the fork server (see :func:`run_in_subprocess`).
+
+    Raises
+    ------
+    OSError
+        The fork server could not start the run (the caller falls back to a new
+        interpreter); once the child runs, every outcome is a result.
+    """
+    waiter = server.start(spec)
+    log_path, result_path = waiter.log, waiter.result
+    try:
+        child = _Forked(waiter.pid)
+        with _LIVE_LOCK:
+            _LIVE.add(child)
+        try:
+            left = None if timeout is None else max(0.0, timeout - (time.perf_counter() - t0))
+            if not waiter.event.wait(left):
+                _kill(child)
+                waiter.event.wait(10.0)
+                return done(_error_result(spec, f"timed out after {timeout:g} s"))
+        finally:
+            with _LIVE_LOCK:
+                _LIVE.discard(child)
+        if waiter.status is None:
+            return done(_error_result(spec, f"worker lost ({waiter.error})"))
+        status = waiter.status
+        if os.WIFSIGNALED(status):
+            sig = os.WTERMSIG(status)
+            try:
+                name = f" ({signal.Signals(sig).name})"
+            except ValueError:
+                name = ""
+            return done(_error_result(spec, f"worker died with signal {sig}{name}"))
+        err = _read_bytes(log_path)
+        rc = os.WEXITSTATUS(status) if os.WIFEXITED(status) else -1
+        if rc != 0:
+            why = _tail(err)
+            return done(
+                _error_result(spec, f"worker exited with status {rc}" + (f": {why}" if why else ""))
+            )
+        try:
+            data = json.loads(_read_bytes(result_path))
+            return done(data["result"], data.get("versions"))
+        except (ValueError, KeyError, TypeError):
+            why = _tail(err) or "no output"
+            return done(_error_result(spec, f"worker wrote no result ({why})"))
+    finally:
+        for path in (log_path, result_path, result_path + ".part"):
+            try:
+                os.unlink(path)
+            except OSError:
+                pass
+
+
+def _read_bytes(path: str) -> bytes:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except OSError:
+        return b""
 
 
 # ---------------------------------------------------------------- the worker process
@@ -281,7 +368,14 @@ def worker_main() -> int:
     os.dup2(2, 1)
     sys.stdout = sys.stderr
     _die_with_parent()
-    spec = json.loads(sys.stdin.read())
+    out.write(run_payload(json.loads(sys.stdin.read())))
+    out.flush()
+    return 0
+
+
+def run_payload(spec: dict) -> str:
+    """Solve one run spec in this (worker) process: the JSON text of ``{"result",
+    "versions"}``; bad input and internal errors are results of status ``error``."""
     try:
         _fault(spec)
         result = _solve(spec)
@@ -289,9 +383,8 @@ def worker_main() -> int:
         result = _error_result(spec, f"bad input: {exc}")
     except Exception as exc:
         result = _error_result(spec, f"internal error: {type(exc).__name__}: {exc}")
-    out.write(json.dumps({"result": result, "versions": library_versions()}, default=str))
-    out.flush()
-    return 0
+        result["stats"] = {"traceback": "".join(traceback.format_exception(exc))}
+    return json.dumps({"result": result, "versions": library_versions()}, default=str)
 
 
 # ---------------------------------------------------------------- executors
