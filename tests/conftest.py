@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,11 @@ settings.register_profile("hrm_opt", derandomize=True, deadline=None, print_blob
 settings.load_profile("hrm_opt")
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# an internal error in a solve is raised with its traceback, never returned as a
+# Status.ERROR result a test might accept (hrm_opt.methods.solve); subprocesses inherit it,
+# and the tests of the ERROR-result path unset it with monkeypatch
+os.environ["HRM_OPT_DEBUG"] = "1"
 
 
 def pytest_configure(config):

@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hrm_opt.certify.certifier import Certificate, certify_trajectory
-from hrm_opt.exceptions import BadInputError
+from hrm_opt.exceptions import BadInputError, TimeLimitReached
 from hrm_opt.geometry.tracking import NodePath, SlidingWindow
+from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.result import Result, Status
 
 __all__ = ["PathPlan", "finish_traverse", "replay_path", "certify_path"]
@@ -102,7 +103,11 @@ def certify_path(
 
 
 def finish_traverse(problem, method: str, plan: PathPlan, seed: int = 0) -> Result:
-    """Certify a plan and build the result (the only place ``success`` is decided)."""
+    """Certify a plan and build the result (the only place ``success`` is decided).
+
+    Inside a time budget (:mod:`hrm_opt.methods.deadline`) a run already over its limit
+    is not certified, and one that goes over it while certifying ends ``FAILED`` as well;
+    the path (and the certificate, if made) stay in the result."""
     result = Result(
         problem=problem.name,
         method=method,
@@ -122,6 +127,9 @@ def finish_traverse(problem, method: str, plan: PathPlan, seed: int = 0) -> Resu
     result.nodes = path.nodes
     result.goal_fraction = path.goal_fraction
     result.path_length_m = path.length
+    deadline = current_deadline()
+    if deadline.expired:
+        return _over_time(result, deadline, "finishing the plan, before certification")
     t0 = time.perf_counter()
     try:
         cert, d, qs = certify_path(problem, path)
@@ -142,4 +150,15 @@ def finish_traverse(problem, method: str, plan: PathPlan, seed: int = 0) -> Resu
         result.status = cert.status
         note = "; ".join(cert.failures)
         result.message = f"{plan.message}; certifier: {note}" if plan.message else note
+    if deadline.expired:
+        return _over_time(result, deadline, "certifying the path")
+    return result
+
+
+def _over_time(result: Result, deadline, phase: str) -> Result:
+    """``result`` as ``FAILED`` because the time limit was reached in ``phase``."""
+    exc = TimeLimitReached(phase, deadline.limit_s, deadline.elapsed())
+    result.status = Status.FAILED
+    result.message = f"{exc}; {result.message}" if result.message else str(exc)
+    result.stats.update(time_limit_s=exc.limit_s, time_limit_phase=exc.phase)
     return result

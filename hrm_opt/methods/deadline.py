@@ -97,15 +97,16 @@ def current_deadline() -> Deadline:
 
 
 @contextmanager
-def time_budget(limit_s: float | None) -> Iterator[Deadline]:
-    """Make a budget of ``limit_s`` [s] from now active for the block.
+def time_budget(limit_s: float | Deadline | None) -> Iterator[Deadline]:
+    """Make a budget of ``limit_s`` [s] from now (or a given :class:`Deadline`) active
+    for the block.
 
     Inside another budget the one that ends first stays active, so a method that opens
     its own budget (called directly, not through ``solve``) keeps the caller's tighter one.
     ``None`` opens no budget of its own.
     """
     outer = _ACTIVE.get()
-    deadline = Deadline(limit_s)
+    deadline = limit_s if isinstance(limit_s, Deadline) else Deadline(limit_s)
     if outer is not None and outer.remaining() <= deadline.remaining():
         deadline = outer
     token = _ACTIVE.set(deadline)

@@ -29,6 +29,7 @@ import numpy as np
 
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import resample_polyline as resample
+from hrm_opt.methods.deadline import current_deadline
 
 __all__ = [
     "ReferencePath",
@@ -329,7 +330,8 @@ def _ompl_plan(start, goal, scene, clearance, opts: PlannerOptions, seed: int, s
         planner.setRange(float(opts.range or step))
     ss.setPlanner(planner)
     ss.setup()
-    status = ss.solve(float(opts.time_limit))
+    # no longer than the run's time budget leaves (hrm_opt.methods.deadline)
+    status = ss.solve(current_deadline().cap(opts.time_limit))
     if not ss.haveExactSolutionPath():
         return None, status.asString()
     ss.simplifySolution()
@@ -387,6 +389,7 @@ def plan_reference(problem, options: PlannerOptions | None = None) -> ReferenceP
     heading = problem.heading
     n_arm = max(1, robot.n_joints - opts.slack_links)
     reasons = []
+    deadline = current_deadline()
     for attempt in range(opts.attempts):
         seed = opts.seed + attempt
         prefix = 0.0  # straight run of the tip along the heading before the planned part
@@ -395,7 +398,9 @@ def plan_reference(problem, options: PlannerOptions | None = None) -> ReferenceP
             if prefix > 0 and not _segment_clear(start, entry, clearance, opts.margin, L / 20):
                 reasons.append(f"seed {seed}: the straight entry of {prefix:.3f} m is blocked")
                 break
+            deadline.check(f"planning the reference (OMPL, seed {seed})")
             plan, status = _ompl_plan(entry, goal, problem.scene, clearance, opts, seed, L / 3.0)
+            deadline.check(f"planning the reference (OMPL, seed {seed})")
             if plan is None:
                 reasons.append(f"seed {seed}: {status}")
                 break

@@ -162,3 +162,47 @@ def test_every_method_on_every_shipped_problem_is_certified(name):
             assert r.min_clearance_m >= 0, (name, method)
         elif r.certificate is not None and r.status == Status.COLLISION:
             assert r.certificate["min_clearance_m"] < 0, (name, method)
+
+
+# ---------------------------------------------------------------- internal errors
+@pytest.fixture
+def crash():
+    """The plugin method ``crash`` (always raises), registered for one test."""
+    from hrm_opt.methods.registry import available_methods, register_method, unregister_method
+
+    from ..plugins import crash_method
+
+    m = crash_method.CRASH
+    if "crash" not in available_methods("traverse"):  # imported before, since unregistered
+        register_method(m.name, m.kind, m.options, m.solve, color=m.color, summary=m.summary)
+    yield crash_method
+    unregister_method("crash", "traverse")
+
+
+def test_internal_error_is_an_error_result_with_its_traceback(crash, monkeypatch):
+    monkeypatch.delenv("HRM_OPT_DEBUG", raising=False)
+    problem = load_problem(ROOT / "problems" / "paper_sine.toml")
+    r = solve(problem, "crash")
+    assert r.status == Status.ERROR and not r.success
+    assert r.message == f"internal error: RuntimeError: {crash.MESSAGE}"
+    tb = r.stats["traceback"]
+    assert tb.startswith("Traceback (most recent call last)")
+    assert "in solve_crash" in tb and tb.rstrip().endswith(f"RuntimeError: {crash.MESSAGE}")
+    assert r.to_dict()["stats"]["traceback"] == tb  # stored with the result
+    assert r.timings["total_s"] >= 0
+
+
+@pytest.mark.parametrize("value", ["1", "yes"])
+def test_internal_error_is_raised_under_hrm_opt_debug(crash, monkeypatch, value):
+    monkeypatch.setenv("HRM_OPT_DEBUG", value)
+    problem = load_problem(ROOT / "problems" / "paper_sine.toml")
+    with pytest.raises(RuntimeError, match=crash.MESSAGE):
+        solve(problem, "crash")
+
+
+def test_the_suite_runs_with_hrm_opt_debug():
+    import os
+
+    from hrm_opt.methods.solve import debugging
+
+    assert os.environ.get("HRM_OPT_DEBUG") == "1" and debugging()

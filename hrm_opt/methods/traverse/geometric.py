@@ -48,6 +48,7 @@ from hrm_opt.constraints.corner_clearance import SceneClearance
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
 from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
 from hrm_opt.methods.registry import register_method
@@ -160,6 +161,7 @@ def update_nodes(
     updates = 0
     cur = path
     c = 0
+    deadline = current_deadline()  # a warm start's budget (hrm_opt.methods.deadline)
 
     def clear_at(nodes, cc):
         if cc < 0 or cc >= len(nodes) - 1:
@@ -181,6 +183,7 @@ def update_nodes(
         if d >= margin:
             c += 1
             continue
+        deadline.check(f"updating nodes (Algorithm 1, update {updates + 1})")
         if updates >= options.max_updates:
             return cur, {
                 "clear": False,

@@ -5,8 +5,13 @@ inequalities, link lengths, bend limits, goal) goes to ``casadi.nlpsol("ipopt")`
 exact first and second derivatives from CasADi. It is warm-started from the geometric
 method's nodes (or from the discretised reference), and solved in outer iterations that
 refresh the nearby obstacle sets (coal broad phase) and the meshes' critical points. The
-solver and its functions are built once per problem and node count and cached; the build time is
+functions are built once per layout and cached (IPOPT's solver object over them takes
+milliseconds and is made once per problem and node count in a process); the build time is
 reported apart from the solve time. IPOPT's return status is reported as it is.
+
+``time_limit`` bounds the whole run (:mod:`hrm_opt.methods.deadline`): inside IPOPT it is
+checked at every iteration by the intermediate callback (:class:`DeadlineCallback`), which
+stops the solver once the time is up.
 """
 
 from __future__ import annotations
@@ -15,11 +20,13 @@ import logging
 import time
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.traverse.path_problem import (
@@ -30,7 +37,7 @@ from hrm_opt.methods.traverse.path_problem import (
     solve_path_problem,
 )
 
-__all__ = ["NlpOptions", "solve_nlp", "NlpSolver"]
+__all__ = ["NlpOptions", "solve_nlp", "NlpSolver", "DeadlineCallback"]
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +73,44 @@ class NlpOptions(PathOptOptions):
             raise BadInputError("must be 'geometric' or 'reference'", field="warm_start")
 
 
+class DeadlineCallback(ca.Callback):
+    """IPOPT's intermediate callback: stops the iterations (IPOPT status
+    ``User_Requested_Stop``) once the active time budget
+    (:func:`~hrm_opt.methods.deadline.current_deadline`) is used up.
+
+    Parameters
+    ----------
+    n_x, n_g, n_p : int
+        Sizes of the decision vector, the rows and the parameter vector.
+    """
+
+    def __init__(self, n_x: int, n_g: int, n_p: int):
+        ca.Callback.__init__(self)
+        self._sizes = {"x": n_x, "f": 1, "g": n_g, "lam_x": n_x, "lam_g": n_g, "lam_p": n_p}
+        self.calls = 0  # IPOPT iterations seen
+        self.construct("deadline_callback", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        n = self._sizes.get(ca.nlpsol_out(i))
+        return ca.Sparsity.dense(n) if n is not None else ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self.calls += 1
+        return [1 if current_deadline().expired else 0]
+
+
 class NlpSolver:
     """An IPOPT solver for one :class:`PathOptProblem` (built once, solved many times)."""
 
@@ -87,10 +132,13 @@ class NlpSolver:
             "tol": float(options.tol),
             "constr_viol_tol": float(options.feasibility_tol),
             "mu_strategy": "adaptive",
+            # a backstop of each call; the run's budget is checked by the callback
             "max_wall_time": float(options.time_limit),
             "hessian_approximation": options.hessian,
         }
-        self.solver, self.cache_hit = po.form.nlp_solver(ipopt, jit)
+        form = po.form
+        self.callback = DeadlineCallback(form.n_x, form.n_g, form.n_p)
+        self.solver = form.nlp_solver(ipopt, jit, self.callback)
         self.build_time_s = po.build_time_s + (time.perf_counter() - t0)
 
     def solve(self, x0, reference: NodePath, options: NlpOptions) -> dict:
@@ -101,11 +149,9 @@ class NlpSolver:
         statuses, iterations, solver_time = [], 0, 0.0
         function_time: dict = {}
         lam_g = None
-        t_start = time.perf_counter()
+        deadline = current_deadline()
         for outer in range(max(1, options.outer_iterations)):
-            if outer and time.perf_counter() - t_start > options.time_limit:
-                statuses.append(f"time limit of {options.time_limit:g} s reached")
-                break
+            deadline.check(f"solving with IPOPT (outer iteration {outer + 1})")
             lbg, ubg = po.bounds(active)
             args = {"x0": x, "p": p, "lbx": po.lbx, "ubx": po.ubx, "lbg": lbg, "ubg": ubg}
             if lam_g is not None:
@@ -116,6 +162,9 @@ class NlpSolver:
             st = self.solver.stats()
             statuses.append(st.get("return_status", "unknown"))
             iterations += int(st.get("iter_count", 0))
+            deadline.check(
+                f"solving with IPOPT (outer iteration {outer + 1}, {iterations} iterations)"
+            )
             for key, value in st.items():  # where IPOPT's time went, per function
                 if key.startswith("t_wall_nlp_"):
                     function_time[key[7:]] = function_time.get(key[7:], 0.0) + float(value)

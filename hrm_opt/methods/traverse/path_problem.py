@@ -45,6 +45,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -57,9 +58,10 @@ from hrm_opt.constraints.corner_clearance import (
     surface_clearance,
 )
 from hrm_opt.constraints.path_rows import Bend, GoalReach, LinkLength
-from hrm_opt.exceptions import BadInputError
+from hrm_opt.exceptions import BadInputError, TimeLimitReached
 from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.deadline import current_deadline, time_budget
 from hrm_opt.result import Status
 
 __all__ = [
@@ -107,8 +109,10 @@ class PathOptOptions:
         the true minimum by at most ``log(samples) / s`` (1.2 mm at the defaults), so the
         row stays conservative. Default 3000.
     time_limit : float
-        Wall-clock limit of the inner solver per solve [s]; reaching it ends the solve
-        with status ``failed``, never a hang. Default 30.
+        Wall-clock limit of the whole solve [s]: the warm start (reference planning,
+        Algorithm 1), loading or building the functions, the solver's iterations and the
+        certification (:mod:`hrm_opt.methods.deadline`). Reaching it ends the run with
+        status ``failed`` and a message naming the phase, never a hang. Default 30.
     mesh_points : int
         Surface points per corner in its clearance row against the meshes (the most
         critical ones of any mesh, chosen at every refresh). Default 16.
@@ -143,10 +147,15 @@ class PathOptOptions:
     mesh_band: float = 0.02
     slots: int = 0
 
+    #: ``time_limit`` bounds the whole :func:`~hrm_opt.methods.solve.solve` call
+    #: (:func:`~hrm_opt.methods.deadline.call_time_limit`).
+    time_limit_covers_call: ClassVar[bool] = True
+
     def path_options(self) -> PathOptOptions:
         """Only the fields of :class:`PathOptOptions` (what shapes the problem's functions;
         a method's options subclass adds its solver's)."""
-        return PathOptOptions(**{f: getattr(self, f) for f in PathOptOptions.__dataclass_fields__})
+        fields = dataclasses.fields(PathOptOptions)  # not the class attributes
+        return PathOptOptions(**{f.name: getattr(self, f.name) for f in fields})
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.margin) and self.margin >= 0):
@@ -442,13 +451,18 @@ class PathFormulation:
                 raise KeyError(f"no function {name!r}; there are {', '.join(FUNCTIONS)}")
             names = BUNDLES[bundle]
             parts = {**self.layout.cache_parts(), "bundle": bundle}
-            fns, self.hits[bundle] = cached_functions(
+            deadline = current_deadline()
+            deadline.check(f"loading the path problem's {bundle} functions")
+            fns, hit = cached_functions(
                 f"path-k{self.layout.k}-{bundle}",
                 parts,
                 lambda: {n: self._build(n) for n in names},
                 what=f"path-problem {bundle} functions for {self.describe()}",
             )
+            self.hits[bundle] = hit
             self._functions.update(fns)
+            how = "building" if hit.source == "built" else "loading"
+            deadline.check(f"{how} the path problem's {bundle} functions ({hit.seconds:.3g} s)")
             fn = fns[name]
         return fn
 
@@ -708,30 +722,35 @@ class PathFormulation:
             "pieces": ca.vertcat(*pieces) if pieces else ca.MX(0, 1),
         }
 
-    def nlp_solver(self, ipopt: dict, jit: dict):
-        """IPOPT on this formulation (cached like the functions), and how it was got."""
-        parts = {**self.layout.cache_parts(), "ipopt": ipopt, "jit": jit}
-
-        def build():
-            m = self.mx
-            X, P = m["X"], m["P"]
-            nlp = {"x": X, "p": P, "f": m["obj"], "g": m["g"]}
-            jac_g = ca.Function("nlp_jac_g", [X, P], [m["g"], m["jac_g"]],
-                                ["x", "p"], ["g", "jac_g_x"])  # fmt: skip
-            opts = {
-                **jit,
-                "print_time": False,
-                "error_on_fail": False,
-                "jac_g": jac_g,
-                "hess_lag": self._build("hess_lag"),
-                "ipopt": ipopt,
-            }
-            return {"solver": ca.nlpsol("path_nlp", "ipopt", nlp, opts)}
-
-        fns, hit = cached_functions(
-            f"nlp-k{self.layout.k}", parts, build, what=f"the IPOPT solver for {self.describe()}"
-        )
-        return fns["solver"], hit
+    def nlp_solver(self, ipopt: dict, jit: dict, callback=None) -> ca.Function:
+        """IPOPT on this formulation: ``nlpsol`` over the functions of :meth:`function`
+        (objective and rows, their gradient and Jacobian, the Lagrangian's Hessian, each
+        cached), so creating it takes milliseconds and the solver object itself is not
+        cached; ``callback`` becomes IPOPT's intermediate callback (CasADi's
+        ``iteration_callback``, e.g. :class:`~hrm_opt.methods.traverse.nlp.DeadlineCallback`).
+        """
+        X = ca.MX.sym("x", self.n_x)
+        P = ca.MX.sym("p", self.n_p)
+        f, grad = self.function("f"), self.function("grad_f")
+        g, jac = self.function("g"), self.function("jac_g")
+        hess_lag = self.function("hess_lag")
+        nlp = ca.Function("path_nlp_fg", [X, P], [f(X, P), g(X, P)], ["x", "p"], ["f", "g"])
+        grad_f = ca.Function("nlp_grad_f", [X, P], [f(X, P), grad(X, P)],
+                             ["x", "p"], ["f", "grad_f_x"])  # fmt: skip
+        jac_g = ca.Function("nlp_jac_g", [X, P], [g(X, P), jac(X, P)],
+                            ["x", "p"], ["g", "jac_g_x"])  # fmt: skip
+        opts = {
+            **jit,
+            "print_time": False,
+            "error_on_fail": False,
+            "grad_f": grad_f,
+            "jac_g": jac_g,
+            "hess_lag": hess_lag,
+            "ipopt": ipopt,
+        }
+        if callback is not None:
+            opts["iteration_callback"] = callback
+        return ca.nlpsol("path_nlp", "ipopt", nlp, opts)
 
 
 _FORMULATIONS: dict = {}
@@ -836,6 +855,7 @@ class PathOptProblem:
         self.ubx = np.full(n_x, np.inf)
         self.lbx[-1], self.ubx[-1] = 0.02, 1.0
         self.build_time_s = time.perf_counter() - t_build
+        current_deadline().check("setting up the path problem")
 
     # ------------------------------------------------------------------ functions
     # each built (or loaded from the disk cache) on first use; see PathFormulation
@@ -1358,7 +1378,29 @@ def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_
         Name in messages (``"IPOPT"``, ``"SQP"``).
     solver_stats : callable
         ``solver_stats(out, t_solve) -> dict`` of the solver's own statistics.
+
+    Returns
+    -------
+    PathPlan
+        ``FAILED`` with the phase named when ``opts.time_limit`` (or the caller's tighter
+        budget, :mod:`hrm_opt.methods.deadline`) is reached before the plan is made.
     """
+    known: dict = {}  # the timings so far, for a run stopped by its time limit
+    try:
+        with time_budget(opts.time_limit):
+            return _solve_path_problem(problem, opts, seed, get_solver, label, solver_stats,
+                                       known)  # fmt: skip
+    except TimeLimitReached as exc:
+        return PathPlan(
+            None,
+            Status.FAILED,
+            f"{label}: {exc}",
+            timings=known,
+            stats={"time_limit_s": exc.limit_s, "time_limit_phase": exc.phase},
+        )
+
+
+def _solve_path_problem(problem, opts, seed, get_solver, label, solver_stats, known) -> PathPlan:
     from hrm_opt.methods.warm_start import initial_path
 
     initial, ref_curve, timings, error = initial_path(problem, opts.warm_start, seed)
@@ -1366,8 +1408,11 @@ def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_
         return PathPlan(None, Status.INFEASIBLE, f"no reference: {error}", timings=timings)
     warm = timings.pop("warm_start", opts.warm_start)
     timings = {k: v for k, v in timings.items() if isinstance(v, int | float)}
+    known.update(timings)
+    current_deadline().check(f"computing the {warm} warm start")
     solver, built = get_solver(problem, initial, opts)
     timings["build_s"] = solver.build_time_s if built else 0.0
+    known.update(timings)
     t0 = time.perf_counter()
     solver.po.slot_overflow = False
     out = solver.solve(solver.po.x_from_path(initial), initial, opts)

@@ -51,6 +51,7 @@ import numpy as np
 from hrm_opt.constraints.numeric import Evaluator
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.qp_settings import (
     needs_finite_bounds,
@@ -329,11 +330,9 @@ class SqpSolver:
         it = 0
         rows: _Rows | None = None  # model rows at x, with the Jacobians
         d_prev = None  # the last QP's step: the warm start of the next QP
-        t_start = time.perf_counter()
+        deadline = current_deadline()  # the run's budget (time_limit), every step
         for it in range(options.max_iterations):
-            if time.perf_counter() - t_start > options.time_limit:
-                message = f"time limit of {options.time_limit:g} s reached"
-                break
+            deadline.check(f"solving with SQP (step {it + 1})")
             if rows is None:
                 rows = self._rows(x, p, active, jacobian=True)
             f0 = float(self.f(x, p)[0][0])
