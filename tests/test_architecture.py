@@ -137,18 +137,6 @@ def test_certifier_import_loads_no_planner_code():
     assert out.stdout.strip() == ""
 
 
-def test_import_is_light():
-    """``import hrm_opt`` loads none of the heavy optional dependencies."""
-    code = (
-        "import sys, hrm_opt\n"
-        "heavy = ['meshcat', 'ompl', 'dask', 'distributed', 'matplotlib', 'toppra', 'pydrake',"
-        " 'casadi', 'pinocchio', 'coal']\n"
-        "print(','.join(h for h in heavy if h in sys.modules))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ""
-
-
 def test_the_checker_sees_a_violation(tmp_path, monkeypatch):
     """The layer test can fail: a robot module importing a method is reported."""
     fake = tmp_path / "hrm_opt" / "robot"

@@ -240,18 +240,31 @@ def test_timeout_is_an_error_row(tmp_path, monkeypatch):
     assert [r[1:] for r in rows(db)] == [("error", "timed out after 2 s")]
 
 
-def test_dask_local_matches_local_pool(tmp_path):
+def _no_loopback_sockets() -> str | None:
+    """Why no local Dask cluster can start on this machine (its scheduler and workers
+    talk over loopback TCP), or None when a loopback socket can listen."""
+    import socket
+
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.bind(("127.0.0.1", 0))
+            s.listen(1)
+    except OSError as exc:  # pragma: no cover - a sandbox without networking
+        return f"no loopback TCP socket ({exc})"
+    return None
+
+
+def test_dask_local_matches_local_pool(tmp_path, capsys):
     pytest.importorskip("distributed", reason="dask[distributed] is not installed")
+    why = _no_loopback_sockets()
+    if why:  # pragma: no cover
+        pytest.skip(f"a local Dask cluster cannot start here: {why}")
     args = [SINE, "family:plates?n=1&seed=100", "--methods", "geometric", "--seeds", "0,1"]
     local, dask = tmp_path / "local.sqlite", tmp_path / "dask.sqlite"
     assert main("batch", *args, "--db", local, "--workers", "2", "--quiet") == 0
-    try:
-        code = main("batch", *args, "--db", dask, "--workers", "2", "--dask", "local", "--quiet")
-    except Exception as exc:  # pragma: no cover - an environment that cannot spawn a cluster
-        pytest.skip(f"a local Dask cluster cannot start here: {exc}")
-    if code == 2 and not dask.exists():  # pragma: no cover
-        pytest.skip("a local Dask cluster cannot start here (see the error line)")
-    assert code == 0
+    # anything else - an exception, exit 2 ("cannot start a local Dask cluster") - fails
+    code = main("batch", *args, "--db", dask, "--workers", "2", "--dask", "local", "--quiet")
+    assert code == 0, capsys.readouterr().err
     cols = "id, status, message, path_length_m, min_clearance_m, max_bend_deg"
     a, b = rows(local, cols), rows(dask, cols)
     assert len(a) == 4 and a == b

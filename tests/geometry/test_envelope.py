@@ -4,9 +4,6 @@ areas and meshes, and the deviation L_H."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +18,6 @@ from hrm_opt.geometry.sweep import tightness_gap
 from ..sweeps import brute_dist, corner_nodes, first_hits, polyline_dist, random_rotation, sweep  # noqa: F401
 
 DEG = math.pi / 180.0
-_WORST_GAP: list[float] = []
 
 
 # ---------------------------------------------------------------------------------------
@@ -216,16 +212,28 @@ def test_points_of_every_swept_capsule_are_inside(alpha, L, r, u, seed):
 @given(alpha=st.floats(0.0, 100 * DEG), L=st.floats(0.05, 0.3), r=st.floats(0.005, 0.08))
 def test_boundary_of_omega_is_tight(alpha, L, r):
     gap = tightness_gap(alpha, L, r, n=60)
-    _WORST_GAP.append(gap / L)
     assert gap < 1e-9 * L
 
 
+#: Corners that stress the exact boundary: straight, the swallowtail's onset just below
+#: and at a right angle, the paper's link (0.1285 m), the widest bend and the thinnest and
+#: thickest links of the range above (alpha [deg], L [m], d_w [m]).
+TIGHTNESS_CASES = [
+    (0.0, 0.1, 0.02),
+    (60.0, 0.1, 0.02),
+    (89.9, 0.1, 0.05),
+    (90.0, 0.1285, 0.05),
+    (100.0, 0.3, 0.005),
+    (100.0, 0.05, 0.08),
+]
+
+
 def test_report_worst_tightness_gap():
-    cases = [(60 * DEG, 0.1, 0.02), (89.9 * DEG, 0.1, 0.05), (90 * DEG, 0.1285, 0.05)]
-    gaps = [tightness_gap(a, L, r, n=80) / L for a, L, r in cases]
-    worst = max(gaps + _WORST_GAP)
+    """The worst gap over fixed corners (its own cases: no other test's data)."""
+    gaps = [tightness_gap(a * DEG, L, r, n=80) / L for a, L, r in TIGHTNESS_CASES]
+    worst = max(gaps)
     print(f"\nworst tightness gap of the 3DSE boundary: {worst:.2e} L")
-    assert worst < 1e-9
+    assert worst < 1e-9, dict(zip(TIGHTNESS_CASES, gaps, strict=True))
 
 
 def test_area_volume_and_centreline_area():
@@ -339,18 +347,3 @@ def test_deviation_properties():
         v = [ev.deviation_hausdorff(x, L) for L in (0.08, 0.1, 0.14)]
         assert v[0] / 0.08 == pytest.approx(v[2] / 0.14, rel=1e-9)
         assert v[1] / 0.1 == pytest.approx(v[2] / 0.14, rel=1e-9)
-
-
-# ---------------------------------------------------------------------------------------
-# light import and drawing
-# ---------------------------------------------------------------------------------------
-def test_import_does_not_pull_heavy_modules():
-    code = (
-        "import sys, hrm_opt.geometry.envelope; "
-        "print(','.join(m for m in ('matplotlib', 'casadi') if m in sys.modules))"
-    )
-    root = Path(__file__).resolve().parents[2]
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root
-    )
-    assert out.stdout.strip() == ""

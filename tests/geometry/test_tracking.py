@@ -15,7 +15,6 @@ from hrm_opt.geometry.tracking import (
     SlidingWindow,
     deflection_angles,
     discretize,
-    polyline_length,
 )
 
 
@@ -46,25 +45,42 @@ def test_discretize_exact_spacing_on_the_curve(hrm18):
     assert path.length == pytest.approx((path.k - 1 + path.goal_fraction) * hrm18.link_length)
 
 
+#: one polyline segment: length [m] and direction (polar, azimuth angles [rad])
+SEGMENT = st.tuples(st.floats(1e-3, 1.0), st.floats(0.0, math.pi), st.floats(-math.pi, math.pi))
+
+
 @settings(max_examples=30, deadline=None)
-@given(
-    st.floats(0.05, 0.3),
-    st.lists(
-        st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)), min_size=2, max_size=6
-    ),
-)
-def test_discretize_property(link_length, pts):
-    curve = np.cumsum(np.vstack([[0, 0, 0], np.array(pts)]), axis=0)
-    if polyline_length(curve) < 1e-6 or np.any(
-        np.linalg.norm(np.diff(curve, axis=0), axis=1) < 1e-6
-    ):
-        return
-    try:
-        path = discretize(curve, link_length)
-    except BadInputError:
-        return  # the end folded back inside the last sphere
+@given(st.floats(0.05, 0.3), st.lists(SEGMENT, min_size=1, max_size=6))
+def test_discretize_property(link_length, segments):
+    """Every polyline of non-degenerate segments is discretised (never refused): links of
+    exactly L_D, nodes on the curve, the curve's end on the last link."""
+    steps = [
+        d * np.array([math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)])
+        for d, th, ph in segments
+    ]
+    curve = np.cumsum(np.vstack([[0.0, 0.0, 0.0], steps]), axis=0)
+    path = discretize(curve, link_length)
     gaps = np.linalg.norm(np.diff(path.nodes, axis=0), axis=1)
+    assert len(gaps) >= 1
     np.testing.assert_allclose(gaps, link_length, atol=1e-9)
+    for node in path.nodes[:-1]:
+        assert _point_polyline_distance(node, curve) < 1e-9
+    assert 0 < path.goal_fraction <= 1
+    np.testing.assert_allclose(path.end, curve[-1], atol=1e-9)
+
+
+def test_discretize_refuses_what_it_cannot_discretise():
+    line = np.array([[0.0, 0.0, 0.0], [0.25, 0.0, 0.0]])
+    with pytest.raises(BadInputError, match="farther than one link from its last node"):
+        discretize(line, 0.1, end=[0.25, 0.5, 0.0])
+    with pytest.raises(BadInputError, match="at least 2 finite"):
+        discretize(line[:1], 0.1)
+    with pytest.raises(BadInputError, match="at least 2 finite"):
+        discretize(np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]]), 0.1)
+    with pytest.raises(BadInputError, match="link length must be positive"):
+        discretize(line, 0.0)
+    with pytest.raises(BadInputError, match="more than 2 nodes"):
+        discretize(line, 0.01, max_nodes=2)
 
 
 def test_deflection_angles():

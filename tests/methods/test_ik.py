@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from hrm_opt.methods.scan.ik import IkOptions, link_points
 from hrm_opt.methods.scan.nlp_ik import NlpIk
 from hrm_opt.methods.scan.qp_ik import QpIk
 from hrm_opt.methods.scan.serpentine import sample_configurations
-from hrm_opt.methods.scan.table_iii import table_iii
+from hrm_opt.methods.scan.table_iii import table_iii, table_row
 from hrm_opt.problem.problem import Problem
 from hrm_opt.robot.model import HRM
 
@@ -72,12 +73,39 @@ def test_camera_axis_and_obstacle_clearance(robot, cls):
     assert gap >= -1e-3  # the IK keeps 3 mm at its 5 samples per link
 
 
+TABLE_III_KEYS = {"tolerance_m", "limit_deg", "success_rate", "iterations_median",
+                  "iterations_p95", "time_median_ms", "time_p95_ms"}  # fmt: skip
+
+
+def test_table_row_statistics_and_units():
+    """Rates, medians and 95th percentiles of the outcomes; times given in s, shown in ms."""
+    row = table_row(1e-3, 60, [True, True, False, True], [3, 5, 7, 40],
+                    [0.001, 0.002, 0.004, 0.010])  # fmt: skip
+    assert set(row) == TABLE_III_KEYS
+    assert row["tolerance_m"] == 1e-3 and row["limit_deg"] == 60.0
+    assert row["success_rate"] == 0.75
+    assert row["iterations_median"] == 6.0
+    assert row["iterations_p95"] == pytest.approx(np.percentile([3, 5, 7, 40], 95))
+    assert row["time_median_ms"] == pytest.approx(3.0, rel=1e-12)
+    assert row["time_p95_ms"] == pytest.approx(1e3 * np.percentile([0.001, 0.002, 0.004, 0.01], 95))
+
+
 def test_table_iii_rows(robot):
+    n = 5
     for method in ("heuristic", "qp", "nlp"):
-        rows = table_iii(method, n_targets=5, tolerances=(1e-3,), limits_deg=(60,))
+        t0 = time.perf_counter()
+        rows = table_iii(method, n_targets=n, tolerances=(1e-3,), limits_deg=(60,))
+        wall_ms = 1e3 * (time.perf_counter() - t0)
         assert len(rows) == 1
         row = rows[0]
-        assert row["success_rate"] >= 0.8 and row["iterations_median"] >= 1
-        assert row["time_median_ms"] > 0
+        assert set(row) == TABLE_III_KEYS
+        assert row["tolerance_m"] == 1e-3 and row["limit_deg"] == 60.0
+        assert row["success_rate"] >= 0.8
+        cap = 500 if method == "heuristic" else 300  # the methods' iteration caps
+        assert 1 <= row["iterations_median"] <= row["iterations_p95"] <= cap
+        # per-target solve times in ms: at least half of the n targets took the median
+        # or longer, and together they cannot have taken longer than the whole call
+        assert 0 < row["time_median_ms"] <= row["time_p95_ms"]
+        assert row["time_median_ms"] * math.ceil(n / 2) <= wall_ms, (method, row, wall_ms)
     with pytest.raises(ValueError):
         table_iii("magic", n_targets=1)

@@ -409,7 +409,12 @@ class Executor:
 
     def run(self, specs: Iterable[dict]) -> Iterator[dict]:  # pragma: no cover - abstract
         """Yield one outcome per spec, in completion order; closing the iterator cancels
-        the runs not yet finished and kills their worker processes."""
+        the runs not yet finished and kills their worker processes.
+
+        ``specs`` is consumed lazily, in the thread iterating the outcomes: the next spec
+        is taken when a worker is free (at most :attr:`workers` in flight), so the
+        caller's iterator can claim each run just before it starts (see
+        :meth:`hrm_opt.apps.batch.store.ResultStore.claim`)."""
         raise NotImplementedError
 
     def close(self) -> None:
@@ -439,15 +444,28 @@ class LocalExecutor(Executor):
         super().__init__(workers or os.cpu_count() or 1, timeout)
 
     def run(self, specs: Iterable[dict]) -> Iterator[dict]:
-        from concurrent.futures import ThreadPoolExecutor, as_completed
+        from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
         pool = ThreadPoolExecutor(self.workers, thread_name_prefix="hrm-opt-batch")
-        futures = [pool.submit(run_in_subprocess, s, self.timeout) for s in specs]
+        todo, running = iter(specs), set()
+
+        def fill() -> None:  # in the caller's thread: a spec is taken when a worker is free
+            while len(running) < self.workers:
+                spec = next(todo, None)
+                if spec is None:
+                    return
+                running.add(pool.submit(run_in_subprocess, spec, self.timeout))
+
         try:
-            for fut in as_completed(futures):
-                yield fut.result()
+            fill()
+            while running:
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                running.difference_update(finished)
+                fill()
+                for fut in finished:
+                    yield fut.result()
         finally:
-            for fut in futures:
+            for fut in running:
                 fut.cancel()
             kill_running()
             pool.shutdown(wait=True, cancel_futures=True)
@@ -528,21 +546,30 @@ class DaskExecutor(Executor):
         except ImportError:  # pragma: no cover - older distributed
             from distributed.scheduler import KilledWorker
 
-        specs = list(specs)
-        futures = {}
-        for s in specs:
+        todo, futures = iter(specs), {}
+
+        def submit() -> list:  # a spec is taken when a worker is free (see Executor.run)
+            spec = next(todo, None)
+            if spec is None:
+                return []
             fut = self._client.submit(
                 run_in_subprocess,
-                s,
+                spec,
                 self.timeout,
-                key=f"hrm-opt-run-{s['run_id']}",
+                key=f"hrm-opt-run-{spec['run_id']}",
                 pure=False,
                 retries=0,
             )
-            futures[fut.key] = (fut, s)
+            futures[fut.key] = (fut, spec)
+            return [fut]
+
+        first = [f for _ in range(self.workers) for f in submit()]
         try:
-            for fut in as_completed([f for f, _ in futures.values()]):
-                spec = futures[fut.key][1]
+            stream = as_completed(first)
+            for fut in stream:
+                spec = futures.pop(fut.key)[1]
+                for nxt in submit():
+                    stream.add(nxt)
                 try:
                     yield fut.result()
                 except KilledWorker as exc:

@@ -5,7 +5,9 @@ worker process (:mod:`hrm_opt.apps.batch.executors`): locally (``workers``) or o
 (``dask``, an address or ``"local"``). :func:`run_batch` stores each result in SQLite
 (:mod:`hrm_opt.apps.batch.store`) as it finishes, from this process only; running the
 same plan again skips the runs already stored, so an interrupted batch is resumed by
-running it again.
+running it again. Each run is claimed in the database just before it starts, so two
+batches of one plan on one database share the work instead of doing it twice, and a
+run claimed by a batch that died is taken over.
 
 Nothing here prints or draws progress: :func:`run_batch` reports through its optional
 ``on_start`` and ``progress`` callbacks (:mod:`hrm_opt.apps.batch.cli` draws them as a
@@ -76,6 +78,11 @@ class BatchReport:
         Runs already stored (not run again).
     stored : int
         Runs run and stored by this call.
+    by_others : int
+        Runs of the plan that were still to do when this call started and that other
+        batch processes on the same database ran meanwhile (not run here).
+    todo : int
+        Runs of the plan not stored when this call returned (0 unless interrupted).
     statuses : dict
         ``{status: count}`` over every run of the plan (stored before or now).
     elapsed_s : float
@@ -88,6 +95,8 @@ class BatchReport:
     total: int = 0
     skipped: int = 0
     stored: int = 0
+    by_others: int = 0
+    todo: int = 0
     statuses: dict = field(default_factory=dict)
     elapsed_s: float = 0.0
     executor: str = ""
@@ -187,8 +196,17 @@ def run_batch(
     executor=None,
     on_start: Callable[[int, int], None] | None = None,
     progress: Callable[[RunRecord], None] | None = None,
+    on_others: Callable[[int], None] | None = None,
+    poll_s: float = 0.5,
 ) -> BatchReport:
     """Run what is not stored yet and store each run as it finishes.
+
+    Each run is claimed in the database just before it starts
+    (:meth:`~hrm_opt.apps.batch.store.ResultStore.claim`) and released when its result
+    is stored, so several batches on one database share the work: a run stored or
+    claimed by another live batch is not run here, and one claimed by a batch that died
+    is taken over. When only runs claimed by others are left, this call waits for them
+    (polling every ``poll_s`` seconds) and returns when the whole plan is stored.
 
     Parameters
     ----------
@@ -206,6 +224,11 @@ def run_batch(
     progress : callable, optional
         Called with each :class:`RunRecord` after it is stored:
         ``progress(record: RunRecord)``, in the calling thread, in order of completion.
+    on_others : callable, optional
+        ``on_others(n)`` when ``n`` more runs of the plan are found stored by other
+        batches.
+    poll_s : float
+        Seconds between looks at the database while waiting for other batches [s].
 
     Returns
     -------
@@ -214,13 +237,15 @@ def run_batch(
     Raises
     ------
     BadInputError
-        A refused database (see :func:`hrm_opt.apps.batch.store.check_store`) or an unreachable
-        Dask scheduler, before anything is stored.
+        A refused database (see :func:`hrm_opt.apps.batch.store.check_store`; with runs
+        to do, also a read-only one) or an unreachable Dask scheduler, before anything
+        is stored.
 
     Notes
     -----
     Nothing is printed; the callbacks are the only progress reporting (the
-    ``hrm-opt batch`` progress bar is drawn by :mod:`hrm_opt.apps.batch.cli`).
+    ``hrm-opt batch`` progress bar is drawn by :mod:`hrm_opt.apps.batch.cli`). With
+    nothing to do the database is only read (it may be read-only).
     """
     import time
 
@@ -240,39 +265,81 @@ def run_batch(
     redo = {"error"} if options.retry_errors else set()
     pending = [r for r in runs if r.id not in stored or stored[r.id] in redo]
     report = BatchReport(total=len(runs), skipped=len(runs) - len(pending))
-    own_executor = executor is None and bool(pending)
+    if not pending:
+        if on_start is not None:
+            on_start(0, report.skipped)
+        _count(report, runs, stored)
+        return report
+    if own_store:
+        check_store(db, writable=True)  # a read-only database: refused before any run
+    own_executor = executor is None
     if own_executor:
         executor = make_executor(options.dask, options.workers, options.timeout_s)
-    if executor is not None:
-        report.executor, report.workers = executor.name, executor.workers
+    report.executor, report.workers = executor.name, executor.workers
+    store = None
     try:
         store = ResultStore(db) if own_store else db
-        try:
-            if on_start is not None:
-                on_start(len(pending), report.skipped)
-            by_id = {r.id: r for r in pending}
-            t0 = time.perf_counter()
-            if pending:
-                stream = executor.run([r.to_worker() for r in pending])
-                try:
-                    for outcome in stream:
-                        rec = _record(by_id[outcome["run_id"]], outcome)
-                        if store.add(rec, replace_error=options.retry_errors):
-                            report.stored += 1
-                        stored[rec.id] = rec.status
-                        if progress is not None:
-                            progress(rec)
-                finally:
-                    stream.close()
-            report.elapsed_s = time.perf_counter() - t0
-        finally:
-            if own_store:
-                store.close()
+        if on_start is not None:
+            on_start(len(pending), report.skipped)
+        left = {r.id: r for r in pending}
+        t0 = time.perf_counter()
+
+        def others_did(ids) -> None:
+            for run_id in ids:
+                left.pop(run_id, None)
+            report.by_others += len(ids)
+            if ids and on_others is not None:
+                on_others(len(ids))
+
+        def claimed():  # consumed by the executor when a worker is free
+            for run_id in list(left):
+                if run_id not in left:
+                    continue
+                verdict = store.claim(
+                    run_id, timeout_s=options.timeout_s, replace_error=options.retry_errors
+                )
+                if verdict == "claimed":
+                    yield left[run_id].to_worker()
+                elif verdict == "stored":
+                    others_did([run_id])
+
+        while left:
+            stream = executor.run(claimed())
+            try:
+                for outcome in stream:
+                    rec = _record(left[outcome["run_id"]], outcome)
+                    if store.add(rec, replace_error=options.retry_errors):
+                        report.stored += 1
+                    else:  # stored meanwhile by a batch that took over a stale claim
+                        report.by_others += 1
+                    left.pop(rec.id, None)
+                    if progress is not None:
+                        progress(rec)
+            finally:
+                stream.close()
+            if left:  # the rest is claimed by other batches: wait for them
+                time.sleep(poll_s)
+                now = store.statuses()
+                others_did([i for i in left if i in now and now[i] not in redo])
+        report.elapsed_s = time.perf_counter() - t0
+        stored = store.statuses()
     finally:
-        if own_executor:
-            executor.close()
+        try:
+            if own_executor:
+                executor.close()
+        finally:
+            if store is not None:
+                if own_store:
+                    store.close()
+                else:
+                    store.release()
+    _count(report, runs, stored)
+    report.todo = sum(1 for r in runs if r.id not in stored)
+    return report
+
+
+def _count(report: BatchReport, runs: Sequence[RunSpec], stored: dict) -> None:
     for r in runs:
         s = stored.get(r.id)
         if s is not None:
             report.statuses[s] = report.statuses.get(s, 0) + 1
-    return report
