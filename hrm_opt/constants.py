@@ -14,6 +14,9 @@ __all__ = [
     "CONFINED_REACH",
     "FINEST_SURFACE_COVER",
     "FAR_PIECE",
+    "PLANNERS",
+    "MAX_COORDINATE",
+    "MAX_LINK_SIZE",
 ]
 
 #: Broad-phase reach [m]: an obstacle gets 3DSE clearance rows (or is tested) for a corner
@@ -44,3 +47,15 @@ FINEST_SURFACE_COVER = 0.002
 #: Value of a switched-off clearance piece [m]: far above any clearance that matters, so
 #: it never binds a soft minimum.
 FAR_PIECE = 1.0
+
+#: OMPL planners a tip reference can be planned with (``[task.reference] planner`` and the
+#: ``planner`` option of the methods that plan one), the default first.
+PLANNERS = ("rrtconnect", "rrt", "rrtstar", "prm", "bitstar")
+
+#: Largest coordinate, size or length a problem file may give [m]: a confined-space scene
+#: is metres across, and far larger numbers only overflow the geometry (1e308 squared).
+MAX_COORDINATE = 1000.0
+
+#: Largest link length ``L_D`` or link radius ``d_w`` the geometry accepts [m]: the arms
+#: this toolbox plans for have links of centimetres to decimetres.
+MAX_LINK_SIZE = 10.0

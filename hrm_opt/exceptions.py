@@ -18,7 +18,8 @@ class BadInputError(HrmOptError, ValueError):
     Parameters
     ----------
     message : str
-        What is wrong, in one line.
+        What is wrong, in one line (line breaks, e.g. of a native library's report, are
+        joined into one).
     source : str, optional
         The file (or other origin) the input came from.
     field : str, optional
@@ -26,6 +27,8 @@ class BadInputError(HrmOptError, ValueError):
     """
 
     def __init__(self, message: str, *, source: str | None = None, field: str | None = None):
+        if "\n" in str(message) or "\r" in str(message):
+            message = " ".join(part.strip() for part in str(message).splitlines() if part.strip())
         self.source = source
         self.field = field
         self.reason = message

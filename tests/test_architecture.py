@@ -18,7 +18,7 @@ PKG = Path(__file__).resolve().parents[1] / "hrm_opt"
 
 #: layer of each top-level part of the package, lowest first (README / docs/architecture.md)
 LAYERS = {
-    "core": 0,  # _version, exceptions, result, constants, _linalg, cache, _files
+    "core": 0,  # _version, exceptions, result, constants, _linalg, cache, _files, ranges
     "robot": 1,
     "geometry": 2,
     "problem": 3,
@@ -29,7 +29,7 @@ LAYERS = {
     "apps": 8,
     "data": 0,
 }
-CORE = {"_version", "exceptions", "result", "constants", "_linalg", "cache", "_files"}
+CORE = {"_version", "exceptions", "result", "constants", "_linalg", "cache", "_files", "ranges"}
 
 
 def _modules() -> dict[str, Path]:

@@ -20,6 +20,7 @@ from hrm_opt._version import __version__
 from hrm_opt.apps import outputs
 from hrm_opt.apps.batch import cli as _batch
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.ranges import SEED_MAX
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -51,6 +52,17 @@ def _finite(kind: str, positive: bool = False, nonneg: bool = False) -> Callable
 
     parse.__name__ = kind
     return parse
+
+
+def _seed(text: str) -> int:
+    """A ``--seed``: an integer in ``0 .. 2**32 - 1``."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be in 0 .. {SEED_MAX} (2**32 - 1), got {text}")
+    return value
 
 
 # ---------------------------------------------------------------- model info
@@ -411,7 +423,11 @@ def _cmd_envelope(args) -> int:
             field="--alpha-deg",
         )
     alpha = math.radians(args.alpha_deg)
-    s = summarize(alpha, args.link_length, args.link_radius)
+    try:
+        s = summarize(alpha, args.link_length, args.link_radius)
+    except BadInputError as exc:  # the library names its parameter; the user typed an option
+        option = f"--{(exc.field or 'link-length').replace('_', '-')}"
+        raise BadInputError(exc.reason, field=option) from None
     out = {
         "alpha_deg": args.alpha_deg,
         "link_length_m": s.link_length,
@@ -536,7 +552,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve_p.add_argument(
         "--method", required=True, help="planning method (`hrm-opt methods` lists them)"
     )
-    solve_p.add_argument("--seed", type=int, default=None, help="random seed")
+    solve_p.add_argument(
+        "--seed", type=_seed, default=None, help=f"random seed, 0 .. {SEED_MAX} (2**32 - 1)"
+    )
     solve_p.add_argument("--json", metavar="FILE", help="write the JSON result here")
     solve_p.add_argument(
         "--qp-solver",

@@ -26,6 +26,7 @@ import numpy as np
 from hrm_opt.constraints.base import Arg, Constraint
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.envelope import SafetyEnvelope
+from hrm_opt.ranges import check_ranges, option
 
 __all__ = [
     "SmoothOptions",
@@ -100,32 +101,34 @@ class SmoothOptions:
     Attributes
     ----------
     n_lines : int
-        Odd number (>= 3) of sampled link lines for ``C_I``. Default 13.
+        Odd number of sampled link lines for ``C_I``. Default 13; range odd, in [3, 201].
     smoothing : float or None
         Smoothing length ``w`` of the smooth max/min and of the safe abs/sqrt, [m].
-        ``None``: ``1e-3 * link_length``.
+        ``None``: ``1e-3 * link_length``; range (0, 0.01] m.
     straight_blend : (float, float)
         Deflection interval over which the straight-tube form is blended into the
-        corner form, [rad]. Default (0.5 deg, 2 deg).
+        corner form, [rad]. Default (0.5 deg, 2 deg); ``0 < lo < hi < 45 deg``.
     gate_width : float
-        Relative width of the swallowtail gate, [-]. Default 0.25.
+        Relative width of the swallowtail gate, [-]. Default 0.25; range (0, 1].
     """
 
-    n_lines: int = 13
-    smoothing: float | None = None
+    n_lines: int = option(13, ge=3, le=201, odd=True)
+    smoothing: float | None = option(None, gt=0.0, le=0.01, unit="m", kind=float)
     straight_blend: tuple[float, float] = (math.radians(0.5), math.radians(2.0))
-    gate_width: float = 0.25
+    gate_width: float = option(0.25, gt=0.0, le=1.0)
 
     def __post_init__(self) -> None:
-        if int(self.n_lines) != self.n_lines or self.n_lines < 3 or self.n_lines % 2 == 0:
-            raise BadInputError(f"must be an odd integer >= 3, got {self.n_lines}", field="n_lines")
-        if self.smoothing is not None:
-            _positive(self.smoothing, "smoothing")
-        lo, hi = self.straight_blend
-        if not (0.0 < lo < hi < 0.25 * math.pi):
-            raise BadInputError("need 0 < lo < hi < 45 deg", field="straight_blend")
-        if not self.gate_width > 0.0:
-            raise BadInputError("must be positive", field="gate_width")
+        check_ranges(self)
+        blend = self.straight_blend
+        if not (
+            isinstance(blend, tuple | list)
+            and len(blend) == 2
+            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in blend)
+            and 0.0 < blend[0] < blend[1] < 0.25 * math.pi
+        ):
+            raise BadInputError(
+                f"need two angles 0 < lo < hi < 45 deg [rad], got {blend!r}", field="straight_blend"
+            )
 
 
 # Written with fabs/fmax only (no if_else), min/max as (a + b -+ |a - b|) / 2 so that the

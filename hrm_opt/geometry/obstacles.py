@@ -11,8 +11,11 @@ at the centre or axis of a shape and never changes the value by more than ``eps`
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import os
+import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -22,7 +25,7 @@ import coal
 import numpy as np
 
 from hrm_opt._linalg import cross3
-from hrm_opt.constants import FINEST_SURFACE_COVER
+from hrm_opt.constants import FINEST_SURFACE_COVER, MAX_COORDINATE
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.surface import SurfaceHierarchy
 
@@ -458,6 +461,35 @@ class Box(Obstacle):
         return {**super().describe(), "size": list(self.size), "rotation": self.rotation.tolist()}
 
 
+@contextlib.contextmanager
+def _native_stderr_captured():
+    """Send what native code writes on file descriptor 2 to a temporary file while the
+    block runs (assimp reports unreadable files there, besides its exception)."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to redirect
+        yield
+        return
+    try:
+        with tempfile.TemporaryFile() as sink:
+            os.dup2(sink.fileno(), 2)
+            try:
+                yield
+            finally:
+                os.dup2(saved, 2)
+    finally:
+        os.close(saved)
+
+
+def _loader_reason(text: str) -> str:
+    """The reason in coal's multi-line loader report, on one line."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    keep = [ln.removeprefix("message:").strip() for ln in lines if not ln.startswith(
+        ("From file:", "in function:", "at line:", "Hint:"))]  # fmt: skip
+    reason = "; ".join(keep) or "unreadable"
+    return reason if len(reason) <= 160 else reason[:157] + "..."
+
+
 @dataclass(frozen=True, eq=False)
 class Mesh(Obstacle):
     """A triangle mesh (``vertices (V, 3)`` in its local frame, ``faces (F, 3)``).
@@ -490,16 +522,40 @@ class Mesh(Obstacle):
 
     @classmethod
     def from_file(cls, name, path, position=(0, 0, 0), rotation=None, scale=1.0, convex=False):
-        """Load an STL or OBJ file through coal's mesh loader (assimp)."""
+        """Load an STL or OBJ file through coal's mesh loader (assimp).
+
+        Raises
+        ------
+        BadInputError
+            ``field="file"``: the file is missing, is not a mesh the loader reads (one
+            line: the loader's own reason, its multi-line C++ report and anything it
+            printed on the process's stderr are not passed on), or holds no triangles or
+            non-finite vertices.
+        """
         path = Path(path)
         if not path.is_file():
-            raise BadInputError("mesh file not found", source=str(path))
+            raise BadInputError(f"mesh file not found: {path}", field="file")
         try:
-            bvh = coal.MeshLoader().load(str(path), np.full(3, float(scale)))
-        except Exception as exc:  # coal raises its own exception types
-            raise BadInputError(f"cannot read mesh ({exc})", source=str(path)) from None
+            with _native_stderr_captured():
+                bvh = coal.MeshLoader().load(str(path), np.full(3, float(scale)))
+        except Exception as exc:  # coal raises its own exception types, in several lines
+            raise BadInputError(
+                f"cannot read mesh {path.name}: not an STL/OBJ mesh coal can load "
+                f"({_loader_reason(str(exc))})",
+                field="file",
+            ) from None
         v = np.array(bvh.vertices(), dtype=float).reshape(-1, 3)
         f = np.array([[bvh.tri_indices(i)[k] for k in range(3)] for i in range(bvh.num_tris)])
+        if len(f) == 0 or not np.all(np.isfinite(v)):
+            raise BadInputError(
+                f"mesh {path.name} holds no triangles or non-finite vertices", field="file"
+            )
+        if np.abs(v).max() > MAX_COORDINATE:
+            raise BadInputError(
+                f"mesh {path.name} (scaled by {scale:g}) has vertices beyond +-"
+                f"{MAX_COORDINATE:g} m; give the file in metres or a smaller scale",
+                field="file",
+            )
         return cls.make(name, v, f, position, rotation, source=str(path), convex=convex)
 
     def geometry(self):

@@ -27,9 +27,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hrm_opt.constants import PLANNERS
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import resample_polyline as resample
 from hrm_opt.methods.deadline import current_deadline
+from hrm_opt.ranges import MAX_MARGIN, MAX_TIME_LIMIT, SEED_MAX, check_ranges, option
 
 __all__ = [
     "ReferencePath",
@@ -49,42 +51,49 @@ class PlannerOptions:
     Attributes
     ----------
     planner : str
-        ``rrtconnect`` (default), ``rrt``, ``rrtstar``, ``prm``, ``bitstar``.
+        ``rrtconnect`` (default), ``rrt``, ``rrtstar``, ``prm``, ``bitstar``; one of:
+        rrtconnect, rrt, rrtstar, prm, bitstar.
     time_limit : float
-        Planning time limit per attempt [s]. Default 2.
+        Planning time limit per attempt [s]. Default 2; range (0, 86400] s.
     seed : int
-        Random seed (OMPL's global RNG). Default 0.
+        Random seed (OMPL's global RNG). Default 0; range [0, 4294967295].
     range : float or None
-        Planner step [m]; default a third of the link length.
+        Planner step [m]; default a third of the link length; range (0, 10] m.
     resolution : float
-        Motion-checking step [m]. Default 0.004.
+        Motion-checking step [m]. Default 0.004; range [1e-05, 0.1] m.
     margin : float
-        Required clearance of the tip path [m]. Default 0 (no inflation).
+        Required clearance of the tip path [m]. Default 0 (no inflation); range
+        [0, 1] m.
     bend_margin : float
-        Fraction of the bend limit the discretised reference may use. Default 0.9.
+        Fraction of the bend limit the discretised reference may use. Default 0.9; range
+        (0, 1].
     attempts : int
-        Planner runs (seeds ``seed, seed+1, ...``) before giving up. Default 5.
+        Planner runs (seeds ``seed, seed+1, ...``) before giving up. Default 5; range
+        [1, 1000].
     padding : float
-        Planning bounds: scene AABB grown by this [m]. Default 0.3.
+        Planning bounds: scene AABB grown by this [m]. Default 0.3; range [0, 10] m.
     smoothing_rounds : int
         Rounds of OMPL's validity-preserving B-spline smoothing tried before the fillet
-        fallback. Default 2.
+        fallback. Default 2; range [0, 100].
     slack_links : int
         Links of the arm kept free for later detours: the planned winding part must fit
-        in ``N - slack_links`` links. Default 0.
+        in ``N - slack_links`` links. Default 0; range [0, 100].
     """
 
-    planner: str = "rrtconnect"
-    time_limit: float = 2.0
-    seed: int = 0
-    range: float | None = None
-    resolution: float = 0.004
-    margin: float = 0.0
-    bend_margin: float = 0.9
-    attempts: int = 5
-    padding: float = 0.3
-    smoothing_rounds: int = 2
-    slack_links: int = 0
+    planner: str = option(PLANNERS[0], choices=PLANNERS)
+    time_limit: float = option(2.0, gt=0.0, le=MAX_TIME_LIMIT, unit="s")
+    seed: int = option(0, ge=0, le=SEED_MAX)
+    range: float | None = option(None, gt=0.0, le=10.0, unit="m", kind=float)
+    resolution: float = option(0.004, ge=1e-5, le=0.1, unit="m")
+    margin: float = option(0.0, ge=0.0, le=MAX_MARGIN, unit="m")
+    bend_margin: float = option(0.9, gt=0.0, le=1.0)
+    attempts: int = option(5, ge=1, le=1000)
+    padding: float = option(0.3, ge=0.0, le=10.0, unit="m")
+    smoothing_rounds: int = option(2, ge=0, le=100)
+    slack_links: int = option(0, ge=0, le=100)
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
 
 
 @dataclass
@@ -203,8 +212,9 @@ def fillet_polyline(points, radius: float, spacing: float, heading=None) -> np.n
 
     Raises
     ------
-    ValueError
-        If two neighbouring fillets overlap (a segment is too short for them).
+    BadInputError
+        If two neighbouring fillets overlap (a segment is too short for them), or the
+        first segment turns too sharply off ``heading``.
     """
     P = np.asarray(points, dtype=float)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-12])
@@ -214,18 +224,7 @@ def fillet_polyline(points, radius: float, spacing: float, heading=None) -> np.n
     if heading is not None:
         h = np.asarray(heading, dtype=float)
         h = h / np.linalg.norm(h)
-        # corner V = P0 + c h with tangent length c = R tan(theta(c) / 2)
-        c = 0.0
-        for _ in range(100):
-            d = P[1] - (P[0] + c * h)
-            nd = np.linalg.norm(d)
-            if nd < 1e-12:
-                break
-            theta = math.acos(float(np.clip(h @ d / nd, -1.0, 1.0)))
-            c_new = radius * math.tan(theta / 2.0)
-            if abs(c_new - c) < 1e-12:
-                break
-            c = 0.5 * (c + c_new)
+        c = _entry_tangent(P[1] - P[0], h, radius)
         if c > 1e-12:
             P = np.vstack([P[0], P[0] + c * h, P[1:]])
     seg = np.diff(P, axis=0)
@@ -244,9 +243,10 @@ def fillet_polyline(points, radius: float, spacing: float, heading=None) -> np.n
         arcs[i] = arc
     for j in range(len(seg)):
         if used_start[j] + used_end[j] > seg_len[j] + 1e-9:
+            a, b = (np.round(P[j], 3).tolist(), np.round(P[j + 1], 3).tolist())
             raise BadInputError(
-                f"segment {j} ({seg_len[j]:.3f} m) is too short for fillets of radius "
-                f"{radius:.3f} m",
+                f"the corners at {a} and {b} are {seg_len[j]:.3f} m apart, too close for "
+                f"their fillets of radius {radius:.3f} m (the bend limit)",
                 field="points",
             )
     out = [P[:1]]
@@ -265,6 +265,50 @@ def fillet_polyline(points, radius: float, spacing: float, heading=None) -> np.n
     return curve[keep]
 
 
+def _entry_tangent(d, h, radius: float) -> float:
+    """Tangent length ``c`` of the corner ``V = P0 + c h`` that leaves ``P0`` along ``h``
+    and turns, on an arc of ``radius`` starting at ``P0``, straight towards ``P0 + d``.
+
+    In the plane of ``h`` and ``d`` (``x`` along ``h``, ``y`` towards ``d``; ``d = (u, w)``,
+    the arc's centre at ``(0, R)``) the arc turns by the ``phi`` with
+    ``u sin(phi) + (R - w) cos(phi) = R`` whose tangent line reaches ``d`` forwards, and
+    ``c = R tan(phi / 2)``.
+
+    Raises
+    ------
+    BadInputError
+        ``d`` lies inside the arc's circle or behind the start (a turn of half a circle or
+        more): no arc of that radius reaches it.
+    """
+    d = np.asarray(d, dtype=float)
+    u = float(d @ h)
+    perp = d - u * h
+    w = float(np.linalg.norm(perp))
+    R = float(radius)
+    rho = math.hypot(u, R - w)
+    if w <= 1e-12 and u >= 0.0:
+        return 0.0
+    if rho > R:
+        beta = math.atan2(R - w, u)
+        base = math.asin(R / rho)
+        best = math.inf
+        for phi in (base - beta, math.pi - base - beta):
+            phi %= 2.0 * math.pi
+            point = np.array([R * math.sin(phi), R - R * math.cos(phi)])
+            ahead = (np.array([u, w]) - point) @ np.array([math.cos(phi), math.sin(phi)])
+            if ahead >= -1e-12 and phi < best:
+                best = phi
+        if best < math.pi - 1e-6:
+            return R * math.tan(best / 2.0)
+    off = math.degrees(math.atan2(w, u))
+    raise BadInputError(
+        f"the reference cannot leave the straight arm towards {np.round(d, 3).tolist()} m "
+        f"from the tip ({off:.0f} deg off the base heading): a turn within the bend limit "
+        f"needs a radius of {R:.3f} m",
+        field="points",
+    )
+
+
 def _fillet_with_clearance(waypoints, heading, r_min, clearance, margin, spacing):
     """Fillet with the largest radius (<= 4 r_min, >= r_min) that keeps clearance.
 
@@ -272,8 +316,8 @@ def _fillet_with_clearance(waypoints, heading, r_min, clearance, margin, spacing
     """
     try:
         curve = fillet_polyline(waypoints, r_min, spacing, heading=heading)
-    except ValueError as exc:
-        return None, str(exc)
+    except BadInputError as exc:
+        return None, exc.reason
     for p in curve:
         if clearance(p) < margin:
             return None, f"filleted reference passes within {margin:.3f} m of an obstacle"
@@ -295,7 +339,8 @@ def _ompl_plan(start, goal, scene, clearance, opts: PlannerOptions, seed: int, s
     from ompl import util as ou
 
     ou.setLogLevel(ou.LOG_NONE)
-    ou.RNG.setSeed(int(seed) + 1)  # OMPL ignores seed 0
+    # OMPL ignores seed 0 and takes 32 bits: seeds 0 .. 2**32 - 2 map to 1 .. 2**32 - 1
+    ou.RNG.setSeed(int(seed) % SEED_MAX + 1)
     lo, hi = _bounds(scene, [start, goal], opts.padding)
     space = ob.RealVectorStateSpace(3)
     bounds = ob.RealVectorBounds(3)
@@ -504,8 +549,10 @@ def reference_curve(problem, options: PlannerOptions | None = None) -> Reference
     r_min = min_fillet_radius(L, 0.9 * float(robot.max_bend.min()))
     try:
         curve = fillet_polyline(pts, r_min, L / 20, heading=heading)
-    except ValueError as exc:
+    except BadInputError as exc:
         raise BadInputError(
-            f"waypoints cannot be filleted: {exc}", field="task.reference.points"
+            f"the tip, the waypoints and the goal cannot be filleted: {exc.reason}",
+            source=problem.source,
+            field="task.reference.points",
         ) from None
     return ReferencePath(curve, pts, "ok", "waypoints, filleted", time.perf_counter() - t0)

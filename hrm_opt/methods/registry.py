@@ -93,6 +93,11 @@ class Method:
         would build for this problem, without solving - its CasADi functions, into the
         disk cache (:mod:`hrm_opt.cache`); ``hrm-opt batch --prebuild`` calls it before
         the workers start. None for methods that build nothing worth sharing.
+    needs_free_start : bool
+        The method's motion begins at the problem's start configuration, so a start in
+        collision cannot succeed: :func:`hrm_opt.methods.preflight.preflight` refuses it
+        as bad input before any work. Default True (every built-in method); False for a
+        method that can leave a start in collision.
     """
 
     name: str
@@ -103,6 +108,7 @@ class Method:
     summary: str = ""
     module: str = ""
     prebuild: Callable | None = None
+    needs_free_start: bool = True
 
     @property
     def color_int(self) -> int:
@@ -123,6 +129,7 @@ def register_method(
     summary: str = "",
     module: str | None = None,
     prebuild: Callable | None = None,
+    needs_free_start: bool = True,
 ) -> Method:
     """Register a method (at the end of its module); returns the registration.
 
@@ -143,6 +150,8 @@ def register_method(
         Defaults to the module of ``solve``.
     prebuild : callable, optional
         See :attr:`Method.prebuild`.
+    needs_free_start : bool
+        See :attr:`Method.needs_free_start`. Default True.
 
     Raises
     ------
@@ -174,7 +183,15 @@ def register_method(
     ):
         raise BadInputError(f"must be '#rrggbb', got {color!r}", field="color")
     method = Method(
-        name, kind, options, solve, color.lower(), summary, module or solve.__module__, prebuild
+        name,
+        kind,
+        options,
+        solve,
+        color.lower(),
+        summary,
+        module or solve.__module__,
+        prebuild,
+        bool(needs_free_start),
     )
     old = _REGISTRY.get((kind, name))
     if old is not None and old.module != method.module:

@@ -10,8 +10,7 @@ import traceback
 from hrm_opt.exceptions import BadInputError, TimeLimitReached
 from hrm_opt.methods.base import finish_traverse
 from hrm_opt.methods.deadline import call_time_limit, time_budget
-from hrm_opt.methods.options import parse_options
-from hrm_opt.methods.registry import get_method
+from hrm_opt.methods.preflight import preflight
 from hrm_opt.result import Result, Status
 
 __all__ = ["solve", "DEBUG_ENV", "debugging"]
@@ -56,18 +55,14 @@ def solve(problem, method: str, *, seed: int | None = None, options: dict | None
     Raises
     ------
     BadInputError
-        Unknown method name or invalid options (user mistakes), before any work.
+        Unknown method name, invalid options or seed, a start in collision (user
+        mistakes, :func:`hrm_opt.methods.preflight.preflight`), before any work.
     Exception
         An internal error is re-raised, not returned, when the environment variable
         ``HRM_OPT_DEBUG=1`` is set (for debugging and for the test suite).
     """
     kind = problem.task.kind
-    entry = get_method(method, kind)
-    if seed is None:
-        ref = getattr(problem.task, "reference", None)
-        seed = int(getattr(ref, "seed", 0) or 0)
-    mapping = problem.method_options(method) if options is None else options
-    opts = parse_options(entry.options, mapping, f"methods.{method}")
+    entry, opts, seed = preflight(problem, method, seed, options)
     t0 = time.perf_counter()
     with time_budget(call_time_limit(opts)):
         try:
@@ -75,7 +70,9 @@ def solve(problem, method: str, *, seed: int | None = None, options: dict | None
             if kind != "scan":
                 out = finish_traverse(problem, method, out, seed)
             return _complete_timings(out, time.perf_counter() - t0)
-        except BadInputError:
+        except BadInputError as exc:  # a check inside the method: name the problem's file
+            if exc.source is None:
+                raise BadInputError(exc.reason, source=problem.source, field=exc.field) from None
             raise
         except TimeLimitReached as exc:  # a phase the method did not report itself
             t = time.perf_counter() - t0

@@ -25,6 +25,9 @@ so it is validated like a shipped problem and can be written out and re-read.
 
 from __future__ import annotations
 
+import math
+import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from urllib.parse import parse_qsl
 
@@ -33,6 +36,7 @@ import numpy as np
 from hrm_opt.constants import GOAL_TOLERANCE
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.problem.problem import Problem, parse_problem
+from hrm_opt.ranges import SEED_MAX
 
 __all__ = [
     "FamilySpec",
@@ -41,9 +45,17 @@ __all__ = [
     "cylinders_toml",
     "plates_toml",
     "FAMILIES",
+    "MAX_FAMILY_SIZE",
 ]
 
 FAMILIES = ("cylinders", "plates")
+
+#: Largest family ``n``: each member is a parsed problem held in memory (about 10 ms and
+#: 100 kB each), so 10 000 members take a couple of minutes and a gigabyte to plan.
+MAX_FAMILY_SIZE = 10_000
+
+#: Largest gap factor of a family (arm diameters): wider gaps make no confined space.
+MAX_GAP = 5.0
 
 #: arm diameter of the default model (2 x 50 mm link radius), metres
 ARM_DIAMETER = 0.10
@@ -59,17 +71,43 @@ class FamilySpec:
     kind : str
         ``"cylinders"`` or ``"plates"``.
     n : int
-        Number of problems. Default 50.
+        Number of problems. Default 50; range [1, 10000] (:data:`MAX_FAMILY_SIZE`).
     gap : tuple of float
-        ``(low, high)`` gap width as a multiple of the arm's diameter. Default (1.1, 1.6).
+        ``(low, high)`` gap width as a multiple of the arm's diameter. Default (1.1, 1.6);
+        ``0 < low <= high <= 5``.
     seed : int
-        Base seed; member ``i`` uses ``seed + i``. Default 0.
+        Base seed; member ``i`` uses ``seed + i``. Default 0; range ``0 .. 2**32 - n``
+        (every member's seed is a 32-bit seed).
     """
 
     kind: str
     n: int = 50
     gap: tuple[float, float] = (1.1, 1.6)
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.kind not in FAMILIES:
+            raise BadInputError(
+                f"unknown family {self.kind!r} (known: {', '.join(FAMILIES)})", field="family"
+            )
+        n, seed = self.n, self.seed
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_FAMILY_SIZE:
+            raise BadInputError(f"must be in 1 .. {MAX_FAMILY_SIZE} problems, got {n}", field="n")
+        if (
+            isinstance(seed, bool)
+            or not isinstance(seed, int)
+            or not 0 <= seed <= SEED_MAX - (n - 1)
+        ):
+            raise BadInputError(
+                f"must be in 0 .. {SEED_MAX - (n - 1)} (members use seeds seed .. seed + n - 1, "
+                f"each at most 2**32 - 1), got {seed}",
+                field="seed",
+            )
+        lo, hi = self.gap
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi <= MAX_GAP):
+            raise BadInputError(
+                f"need 0 < low <= high <= {MAX_GAP:g} arm diameters, got {self.gap!r}", field="gap"
+            )
 
     @property
     def text(self) -> str:
@@ -94,23 +132,39 @@ def parse_family(spec: str) -> FamilySpec:
             f"unknown family {kind!r} (known: {', '.join(FAMILIES)})", source=src, field="family"
         )
     values = {"n": 50, "gap": (1.1, 1.6), "seed": 0}
-    for key, value in parse_qsl(query, keep_blank_values=True, strict_parsing=bool(query)):
+    try:
+        items = parse_qsl(query, keep_blank_values=True, strict_parsing=bool(query))
+    except ValueError:
+        raise BadInputError(
+            f"malformed query {query!r}; write key=value&key=value (keys n, gap, seed)",
+            source=src,
+            field="family",
+        ) from None
+    for key, value in items:
         if key not in values:
             raise BadInputError("unknown key (known: n, gap, seed)", source=src, field=key)
-        try:
-            if key == "gap":
-                lo, _, hi = value.partition("..")
+        if key == "gap":
+            lo, _, hi = value.partition("..")
+            try:
                 pair = (float(lo), float(hi or lo))
-                if not (np.all(np.isfinite(pair)) and 0 < pair[0] <= pair[1]):
-                    raise ValueError
-                values[key] = pair
-            else:
-                values[key] = int(value)
-                if key == "n" and values[key] < 1:
-                    raise ValueError
-        except ValueError:
-            raise BadInputError(f"bad value {value!r}", source=src, field=key) from None
-    return FamilySpec(kind, int(values["n"]), tuple(values["gap"]), int(values["seed"]))
+            except ValueError:
+                pair = (math.nan, math.nan)
+            if not (np.all(np.isfinite(pair)) and 0 < pair[0] <= pair[1] <= MAX_GAP):
+                raise BadInputError(
+                    f"must be a factor or a range low..high with 0 < low <= high <= {MAX_GAP:g} "
+                    f"(arm diameters), got {value!r}",
+                    source=src,
+                    field=key,
+                )
+            values[key] = pair
+            continue
+        if not re.fullmatch(r"[+-]?\d{1,30}", value.strip()):
+            raise BadInputError(f"must be an integer, got {value!r}", source=src, field=key)
+        values[key] = int(value)
+    try:
+        return FamilySpec(kind, int(values["n"]), tuple(values["gap"]), int(values["seed"]))
+    except BadInputError as exc:
+        raise BadInputError(exc.reason, source=src, field=exc.field) from None
 
 
 def _header(name: str, description: str) -> str:
@@ -242,6 +296,22 @@ def family_texts(spec: FamilySpec | str) -> list[tuple[str, str]]:
     return out
 
 
-def family_problems(spec: FamilySpec | str) -> list[Problem]:
-    """The validated :class:`Problem` objects of a family (see the module docstring)."""
-    return [parse_problem(text, source=src) for src, text in family_texts(spec)]
+def family_problems(
+    spec: FamilySpec | str, progress: Callable[[int, int], None] | None = None
+) -> list[Problem]:
+    """The validated :class:`Problem` objects of a family (see the module docstring).
+
+    Parameters
+    ----------
+    spec : FamilySpec or str
+    progress : callable, optional
+        ``progress(done, total)``, called after every member is parsed (the caller
+        decides what to show; see ``hrm-opt batch``).
+    """
+    texts = family_texts(spec)
+    out = []
+    for src, text in texts:
+        out.append(parse_problem(text, source=src))
+        if progress is not None:
+            progress(len(out), len(texts))
+    return out

@@ -19,11 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from hrm_opt.constants import CONFINED_REACH, GOAL_TOLERANCE
+from hrm_opt.constants import CONFINED_REACH, GOAL_TOLERANCE, MAX_COORDINATE, PLANNERS
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Sphere
 from hrm_opt.geometry.scene import Scene
 from hrm_opt.problem.shipped import shipped_data_path, shipped_problem_path, shipped_urdf_path
+from hrm_opt.ranges import MAX_TIME_LIMIT, SEED_MAX
 from hrm_opt.robot.model import HRM
 
 if sys.version_info >= (3, 11):
@@ -41,6 +42,13 @@ __all__ = [
 ]
 
 _MISSING = object()
+
+#: Largest length, wavelength or amplitude of a sine reference [m]: its samples are
+#: ``L_D / 40`` apart, so a longer one only fills memory.
+MAX_SINE_LENGTH = 100.0
+
+#: Largest speed or acceleration of ``[limits]`` (SI units: rad/s, m/s, rad/s^2, m/s^2).
+MAX_RATE = 1000.0
 
 
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -143,12 +151,14 @@ class Fields:
             raise self.error(key, f"must be <= {hi}, got {value!r}")
         return value
 
-    def integer(self, key: str, default=_MISSING, *, lo=None) -> int:
+    def integer(self, key: str, default=_MISSING, *, lo=None, hi=None) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(key, f"must be an integer, got {value!r}")
         if lo is not None and value < lo:
             raise self.error(key, f"must be >= {lo}, got {value!r}")
+        if hi is not None and value > hi:
+            raise self.error(key, f"must be <= {hi}, got {value!r}")
         return int(value)
 
     def boolean(self, key: str, default=_MISSING) -> bool:
@@ -157,7 +167,11 @@ class Fields:
             raise self.error(key, f"must be true or false, got {value!r}")
         return value
 
-    def vector(self, key: str, n: int = 3, default=_MISSING, *, nonzero=False) -> np.ndarray:
+    def vector(
+        self, key: str, n: int = 3, default=_MISSING, *, nonzero=False, limit=MAX_COORDINATE
+    ) -> np.ndarray:
+        """``n`` finite numbers, each at most ``limit`` in magnitude (default
+        :data:`~hrm_opt.constants.MAX_COORDINATE`)."""
         value = self.raw(key, default)
         if value is None:
             return None
@@ -168,7 +182,9 @@ class Fields:
         arr = np.array(value, dtype=float)
         if not np.all(np.isfinite(arr)):
             raise self.error(key, f"must be finite, got {value!r}")
-        if nonzero and np.linalg.norm(arr) < 1e-12:
+        if np.abs(arr).max() > limit:
+            raise self.error(key, f"each value must be within +-{limit:g}, got {value!r}")
+        if nonzero and np.abs(arr).max() < 1e-9:
             raise self.error(key, "must not be the zero vector")
         return arr
 
@@ -189,6 +205,12 @@ class Fields:
         if not np.all(np.isfinite(arr)):
             bad = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0])
             raise self.error(f"{key}[{bad}]", "must be finite (NaN or inf found)")
+        far = np.flatnonzero(np.abs(arr).max(axis=1) > MAX_COORDINATE)
+        if len(far):
+            raise self.error(
+                f"{key}[{far[0]}]",
+                f"each coordinate must be within +-{MAX_COORDINATE:g} m, got {out[far[0]]!r}",
+            )
         return arr
 
     def check_unknown(self, allowed=None) -> None:
@@ -423,24 +445,26 @@ def _obstacle(f: Fields, index: int, base: Path | None) -> Obstacle:
     name = f.string("name", f"{kind}_{index}")
     try:
         if kind == "sphere":
-            obs = Sphere.make(name, f.vector("center"), f.number("radius", positive=True))
+            obs = Sphere.make(
+                name, f.vector("center"), f.number("radius", positive=True, hi=MAX_COORDINATE)
+            )
         elif kind in ("cylinder", "capsule"):
             cls = Cylinder if kind == "cylinder" else Capsule
             obs = cls.make(
                 name,
                 f.vector("center"),
                 f.vector("axis", nonzero=True),
-                f.number("radius", positive=True),
-                f.number("length", positive=True),
+                f.number("radius", positive=True, hi=MAX_COORDINATE),
+                f.number("length", positive=True, hi=MAX_COORDINATE),
             )
         elif kind == "box":
-            rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0]))
+            rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0], limit=360.0))
             size = f.vector("size")
             if np.any(size <= 0):
                 raise f.error("size", f"must be positive, got {size.tolist()}")
             obs = Box.make(name, f.vector("center"), size, rpy_matrix(*rpy))
         else:
-            rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0]))
+            rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0], limit=360.0))
             file = _resolve(f.string("file"), base, "mesh")
             if not file.is_file():
                 raise f.error("file", f"mesh file not found: {file}")
@@ -449,13 +473,14 @@ def _obstacle(f: Fields, index: int, base: Path | None) -> Obstacle:
                 file,
                 position=f.vector("position", default=[0.0, 0.0, 0.0]),
                 rotation=rpy_matrix(*rpy),
-                scale=f.number("scale", 1.0, positive=True),
+                scale=f.number("scale", 1.0, positive=True, hi=1000.0),
                 convex=f.boolean("convex", False),
             )
     except BadInputError as exc:
-        if exc.field is None:
-            raise BadInputError(exc.reason, source=f.source, field=f.prefix) from None
-        raise
+        if exc.source == f.source:  # already names the file and the field
+            raise
+        field = f"{f.prefix}.{exc.field}" if exc.field else f.prefix
+        raise BadInputError(exc.reason, source=f.source, field=field) from None
     f.check_unknown()
     return obs
 
@@ -467,20 +492,18 @@ def _reference(f: Fields) -> ReferenceSpec:
     elif kind == "sine":
         spec = ReferenceSpec(
             kind,
-            amplitude=f.number("amplitude"),
-            wavelength=f.number("wavelength", positive=True),
-            phase_deg=f.number("phase_deg", 0.0),
-            length=f.number("length", positive=True),
+            amplitude=f.number("amplitude", lo=-MAX_SINE_LENGTH, hi=MAX_SINE_LENGTH),
+            wavelength=f.number("wavelength", positive=True, hi=MAX_SINE_LENGTH),
+            phase_deg=f.number("phase_deg", 0.0, lo=-360.0, hi=360.0),
+            length=f.number("length", positive=True, hi=MAX_SINE_LENGTH),
         )
     else:
         spec = ReferenceSpec(
             kind,
-            planner=f.string(
-                "planner", "rrtconnect", choices=("rrtconnect", "rrt", "rrtstar", "prm", "bitstar")
-            ),
-            time_limit=f.number("time_limit", 2.0, positive=True),
-            seed=f.integer("seed", 0, lo=0),
-            range=f.number("range", None, positive=True),
+            planner=f.string("planner", PLANNERS[0], choices=PLANNERS),
+            time_limit=f.number("time_limit", 2.0, positive=True, hi=MAX_TIME_LIMIT),
+            seed=f.integer("seed", 0, lo=0, hi=SEED_MAX),
+            range=f.number("range", None, positive=True, hi=10.0),
         )
     f.check_unknown()
     return spec
@@ -490,15 +513,18 @@ def _limits(f: Fields | None) -> Limits:
     if f is None:
         return Limits()
     d = Limits()
+    hi = MAX_RATE
     out = Limits(
-        joint_velocity=f.number("joint_velocity", None, positive=True),
-        joint_acceleration=f.number("joint_acceleration", d.joint_acceleration, positive=True),
-        platform_speed=f.number("platform_speed", d.platform_speed, positive=True),
-        platform_acceleration=f.number(
-            "platform_acceleration", d.platform_acceleration, positive=True
+        joint_velocity=f.number("joint_velocity", None, positive=True, hi=hi),
+        joint_acceleration=f.number(
+            "joint_acceleration", d.joint_acceleration, positive=True, hi=hi
         ),
-        yaw_rate=f.number("yaw_rate", d.yaw_rate, positive=True),
-        yaw_acceleration=f.number("yaw_acceleration", d.yaw_acceleration, positive=True),
+        platform_speed=f.number("platform_speed", d.platform_speed, positive=True, hi=hi),
+        platform_acceleration=f.number(
+            "platform_acceleration", d.platform_acceleration, positive=True, hi=hi
+        ),
+        yaw_rate=f.number("yaw_rate", d.yaw_rate, positive=True, hi=hi),
+        yaw_acceleration=f.number("yaw_acceleration", d.yaw_acceleration, positive=True, hi=hi),
     )
     f.check_unknown()
     return out
@@ -521,6 +547,7 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
     BadInputError
         Naming the file, the field and what is wrong.
     """
+    text = text.removeprefix("\ufeff")  # a UTF-8 byte-order mark, as some editors write
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -535,7 +562,7 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
     urdf = _resolve(urdf_text, base_dir, "urdf")
     if not urdf.is_file():
         raise rf.error("urdf", f"URDF file not found: {urdf_text}")
-    link_radius = rf.number("link_radius", None, positive=True)
+    link_radius = rf.number("link_radius", None, positive=True, hi=1.0)
     max_bend = rf.raw("max_bend_deg", None)
     rf.check_unknown()
 
@@ -579,7 +606,7 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         task = _scan_task(tf, robot, scene)
     else:
         goal = tf.vector("goal")
-        tol = tf.number("goal_tolerance", GOAL_TOLERANCE, positive=True)
+        tol = tf.number("goal_tolerance", GOAL_TOLERANCE, positive=True, hi=0.5)
         ref = _reference(tf.table("reference"))
         tf.check_unknown()
         task = TraverseTask(goal=goal, goal_tolerance=tol, reference=ref)
@@ -655,7 +682,7 @@ def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
             raise tf.error("initial", f"must be a list of {robot.nq} joint angles [rad]")
     lam_c = tf.number("lambda_confined", 0.5, positive=True, hi=1.0)
     lam_w = tf.number("lambda_work", 1.0, positive=True, hi=1.0)
-    n_conf = tf.integer("confined_joints", -1, lo=-1)
+    n_conf = tf.integer("confined_joints", -1, lo=-1, hi=10_000)
     if n_conf > robot.n_joints:
         raise tf.error("confined_joints", f"at most {robot.n_joints}, got {n_conf}")
     if n_conf < 0:
@@ -668,7 +695,7 @@ def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
         confined_joints=n_conf,
         lambda_confined=lam_c,
         lambda_work=lam_w,
-        position_tolerance=tf.number("position_tolerance", 1e-3, positive=True),
+        position_tolerance=tf.number("position_tolerance", 1e-3, positive=True, hi=0.1),
         axis_tolerance_deg=tf.number("axis_tolerance_deg", 2.0, positive=True, hi=90.0),
         orientation=tf.boolean("orientation", True),
         on_failure=tf.string("on_failure", "continue", choices=("continue", "stop")),
@@ -705,6 +732,36 @@ def _check_goal(tf: Fields, task, robot: HRM, scene: Scene, base_position, base_
                 f"than the link radius ({robot.link_radius * 1000:.1f} mm): the tip cannot get "
                 "there",
             )
+    gap, (lo, hi) = _reach_gap(robot, goal, base_position, base_yaw)
+    if gap > robot.arm_length + 1e-9:
+        raise tf.error(
+            "goal",
+            f"out of reach: {gap:.3f} m from the nearest base position, the arm is "
+            f"{robot.arm_length:.3f} m long (base travel {lo:.2f}..{hi:.2f} m)",
+        )
+    tip = robot.nodes(robot.neutral())[-1]
+    at_tip = float(np.linalg.norm(goal - tip))
+    if at_tip <= task.goal_tolerance:
+        raise tf.error(
+            "goal",
+            f"is where the tip starts ({at_tip * 1000:.1f} mm from it, within the goal "
+            f"tolerance of {task.goal_tolerance * 1000:.1f} mm): nothing to traverse",
+        )
+    ref = task.reference
+    if ref.kind == "waypoints":
+        for i, p in enumerate(ref.points):
+            gap, _ = _reach_gap(robot, p, base_position, base_yaw)
+            if gap > robot.arm_length + 1e-9:
+                raise tf.error(
+                    f"reference.points[{i}]",
+                    f"out of reach: {gap:.3f} m from the nearest base position, the arm is "
+                    f"{robot.arm_length:.3f} m long (base travel {lo:.2f}..{hi:.2f} m)",
+                )
+
+
+def _reach_gap(robot: HRM, point, base_position, base_yaw) -> tuple[float, tuple[float, float]]:
+    """Distance of a point from the nearest base position the platform can travel to [m],
+    and that travel range ``(lo, hi)`` [m] (``(0, 0)`` for a fixed base)."""
     heading = np.array([math.cos(base_yaw), math.sin(base_yaw), 0.0])
     if robot.has_platform:
         jt = robot.platform_joint_ids[0]
@@ -712,15 +769,9 @@ def _check_goal(tf: Fields, task, robot: HRM, scene: Scene, base_position, base_
         lo, hi = robot.model.lowerPositionLimit[iq], robot.model.upperPositionLimit[iq]
     else:
         lo = hi = 0.0
-    rel = goal - base_position
+    rel = np.asarray(point, dtype=float) - base_position
     t = float(np.clip(rel @ heading, lo, hi))
-    gap = float(np.linalg.norm(rel - t * heading))
-    if gap > robot.arm_length + 1e-9:
-        raise tf.error(
-            "goal",
-            f"out of reach: {gap:.3f} m from the nearest base position, the arm is "
-            f"{robot.arm_length:.3f} m long (base travel {lo:.2f}..{hi:.2f} m)",
-        )
+    return float(np.linalg.norm(rel - t * heading)), (float(lo), float(hi))
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -748,7 +799,7 @@ def load_problem(path: str | Path) -> Problem:
             )
         path = shipped
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise BadInputError(f"cannot read file ({exc})", source=str(path)) from None
     return parse_problem(text, source=str(path), base_dir=path.parent)

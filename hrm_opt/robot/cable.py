@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.ranges import check_ranges, option
 
 __all__ = ["CableDrive", "CableModel", "joint_cable_lengths", "joint_cable_jacobian"]
 
@@ -40,36 +41,47 @@ class CableDrive:
     Attributes
     ----------
     rho : float
-        Radius of the circle of cable holes on each disk, [m]. Default 0.035.
+        Radius of the circle of cable holes on each disk, [m]. Default 0.035; range
+        (0, 1] m.
     h : float
-        Distance from the joint centre to each disk centre, [m]. Default 0.02.
+        Distance from the joint centre to each disk centre, [m]. Default 0.02; range
+        (0, 1] m.
     cable_angles_deg : tuple of float
-        Angular positions ``phi_i`` of the cables on the disk, [deg]. Default (0, 120, 240).
+        Angular positions ``phi_i`` of the cables on the disk, [deg]. Default (0, 120, 240);
+        at least two finite angles.
     screw_lead : float
         Lead of the screw that winds each cable: cable travel per motor revolution,
-        [m/rev]. Default 0.002.
+        [m/rev]. Default 0.002; range (0, 0.1] m/rev.
     motor_max_speed_rpm : float
-        Motor speed limit, [rev/min]. Default 1500 (so 0.05 m/s of cable).
+        Motor speed limit, [rev/min]. Default 1500 (so 0.05 m/s of cable); range
+        (0, 100000] rpm.
     motor_max_accel_rps2 : float
-        Motor acceleration limit, [rev/s^2]. Default 100 (so 0.2 m/s^2 of cable).
+        Motor acceleration limit, [rev/s^2]. Default 100 (so 0.2 m/s^2 of cable); range
+        (0, 100000] rev/s^2.
     """
 
-    rho: float = 0.035
-    h: float = 0.02
+    rho: float = option(0.035, gt=0.0, le=1.0, unit="m")
+    h: float = option(0.02, gt=0.0, le=1.0, unit="m")
     cable_angles_deg: tuple[float, ...] = field(default=(0.0, 120.0, 240.0))
-    screw_lead: float = 0.002
-    motor_max_speed_rpm: float = 1500.0
-    motor_max_accel_rps2: float = 100.0
+    screw_lead: float = option(0.002, gt=0.0, le=0.1, unit="m/rev")
+    motor_max_speed_rpm: float = option(1500.0, gt=0.0, le=1e5, unit="rpm")
+    motor_max_accel_rps2: float = option(100.0, gt=0.0, le=1e5, unit="rev/s^2")
 
     def __post_init__(self) -> None:
-        for name in ("rho", "h", "screw_lead", "motor_max_speed_rpm", "motor_max_accel_rps2"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise BadInputError(f"must be a positive finite number, got {value!r}", field=name)
-        if len(self.cable_angles_deg) < 2 or not all(
-            math.isfinite(a) for a in self.cable_angles_deg
+        check_ranges(self)
+        angles = self.cable_angles_deg
+        if not (
+            isinstance(angles, tuple | list)
+            and len(angles) >= 2
+            and all(
+                isinstance(a, int | float) and not isinstance(a, bool) and math.isfinite(a)
+                for a in angles
+            )
         ):
-            raise BadInputError("needs at least two finite angles", field="cable_angles_deg")
+            raise BadInputError(
+                f"needs a list of at least two finite angles [deg], got {angles!r}",
+                field="cable_angles_deg",
+            )
 
     @property
     def phi(self) -> np.ndarray:

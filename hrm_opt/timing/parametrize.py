@@ -38,6 +38,7 @@ import numpy as np
 
 from hrm_opt._files import atomic_write
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.ranges import check_ranges, option
 from hrm_opt.result import Status
 from hrm_opt.robot.cable import CableDrive, CableModel
 
@@ -63,13 +64,14 @@ class TimingOptions:
     Attributes
     ----------
     gridpoints : int
-        toppra grid size along the path. Default 200.
+        toppra grid size along the path. Default 200; range [10, 100000].
     rate : float
-        Control rate of the sampled output [Hz]. Default 100.
+        Control rate of the sampled output [Hz]. Default 100; range (0, 100000] Hz.
     recertify : bool
         Re-certify the spline (default True).
     knot_spacing : float or None
-        Spacing of the spline's knots along a traverse [m] (default ``L_D / 4``). The
+        Spacing of the spline's knots along a traverse [m] (default ``L_D / 4``); range
+        [0.001, 10] m. The
         sliding-window ``q(d_B)`` has kinks where link ends pass nodes (infinite joint
         acceleration at any non-zero speed); a not-a-knot cubic spline through the
         certified samples every ``L_D / 4`` rounds them over a few centimetres, and the
@@ -79,16 +81,13 @@ class TimingOptions:
         ``L_D / 4``: 10 mm, 0.75 %; ``L_D / 2``: 15 mm, 0.3 %.
     """
 
-    gridpoints: int = 200
-    rate: float = 100.0
-    recertify: bool = True
-    knot_spacing: float | None = None
+    gridpoints: int = option(200, ge=10, le=100000)
+    rate: float = option(100.0, gt=0.0, le=1e5, unit="Hz")
+    recertify: bool = option(True)
+    knot_spacing: float | None = option(None, ge=1e-3, le=10.0, unit="m", kind=float)
 
     def __post_init__(self) -> None:
-        if not (self.gridpoints >= 10):
-            raise BadInputError(f"must be >= 10, got {self.gridpoints}", field="gridpoints")
-        if not (math.isfinite(self.rate) and self.rate > 0):
-            raise BadInputError(f"must be a positive number of Hz, got {self.rate}", field="rate")
+        check_ranges(self)
 
 
 @dataclass

@@ -25,13 +25,14 @@ import itertools
 import json
 import math
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hrm_opt._version import __version__
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.registry import get_method
+from hrm_opt.ranges import SEED_MAX
 
 __all__ = [
     "RunSpec",
@@ -47,6 +48,9 @@ __all__ = [
 ]
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+#: Most seeds one ``--seeds`` may name (every seed is a run of every problem and method).
+MAX_SEEDS = 100_000
 
 
 # ---------------------------------------------------------------- run ids and specs
@@ -163,25 +167,32 @@ def parse_seeds(text: str) -> list[int]:
     Raises
     ------
     BadInputError
-        Empty items, negative seeds, reversed ranges or anything not an integer.
+        Empty items, negative seeds, seeds above ``2**32 - 1``, reversed ranges, more than
+        :data:`MAX_SEEDS` seeds, or anything not an integer.
     """
-    seeds: list[int] = []
+    seeds: dict[int, None] = {}
     for item in text.split(","):
         item = item.strip()
         lo, sep, hi = item.partition("..")
-        try:
-            if not re.fullmatch(r"\d+", lo) or (sep and not re.fullmatch(r"\d+", hi)):
-                raise ValueError
-            a, b = int(lo), int(hi) if sep else int(lo)
-            if b < a:
-                raise ValueError
-        except ValueError:
+        if not re.fullmatch(r"\d{1,20}", lo) or (sep and not re.fullmatch(r"\d{1,20}", hi)):
             raise BadInputError(
                 f"bad seeds {text!r}: give non-negative integers and ranges, e.g. 0..9 or 0,3,5",
                 field="--seeds",
-            ) from None
-        seeds.extend(s for s in range(a, b + 1) if s not in seeds)
-    return seeds
+            )
+        a, b = int(lo), int(hi) if sep else int(lo)
+        if b < a:
+            raise BadInputError(
+                f"bad seeds {text!r}: the range {item} is reversed", field="--seeds"
+            )
+        if b > SEED_MAX:
+            raise BadInputError(
+                f"bad seeds {text!r}: seeds are 0 .. {SEED_MAX} (2**32 - 1), got {b}",
+                field="--seeds",
+            )
+        if len(seeds) + (b - a + 1) > MAX_SEEDS:
+            raise BadInputError(f"bad seeds {text!r}: more than {MAX_SEEDS} seeds", field="--seeds")
+        seeds.update(dict.fromkeys(range(a, b + 1)))
+    return list(seeds)
 
 
 def parse_value(text: str):
@@ -263,22 +274,37 @@ def parse_params(items: Iterable[str]) -> list[Param]:
     return out
 
 
-def collect_problems(items: Sequence[str]) -> list[BatchProblem]:
+def collect_problems(
+    items: Sequence[str], progress: Callable[[str, int, int], None] | None = None
+) -> list[BatchProblem]:
     """Load problem files, the ``*.toml`` files of folders (not recursively) and families.
+
+    Parameters
+    ----------
+    items : sequence of str
+    progress : callable, optional
+        ``progress(item, done, total)`` after each member of a family is parsed (a family
+        of thousands takes minutes; the command line shows it).
 
     Raises
     ------
     BadInputError
-        A missing or malformed file, an empty folder, a bad family spec.
+        A missing or malformed file, an empty folder, a bad family spec (checked, size and
+        seeds included, before any member is generated).
     """
-    from hrm_opt.problem.families import family_texts
-    from hrm_opt.problem.problem import load_problem, parse_problem
+    from hrm_opt.problem.families import family_problems, parse_family
+    from hrm_opt.problem.problem import load_problem
 
+    specs = {item: parse_family(item) for item in items if item.startswith("family:")}
     out: list[BatchProblem] = []
     for item in items:
-        if item.startswith("family:"):
-            for src, text in family_texts(item):
-                out.append(BatchProblem(parse_problem(text, source=src)))
+        if item in specs:
+
+            def step(done: int, total: int, item=item) -> None:
+                if progress is not None:
+                    progress(item, done, total)
+
+            out.extend(BatchProblem(p) for p in family_problems(specs[item], step))
             continue
         path = Path(item)
         if path.is_dir():
@@ -319,7 +345,8 @@ def _option_class(kind: str, method: str):
 
 
 def _check_options(bp: BatchProblem, method: str, combo: dict) -> dict:
-    """Validate the options of a run up front; returns them typed as the method reads them."""
+    """Validate the options of a run up front (the ranges the options class declares);
+    returns them typed as the method reads them."""
     from hrm_opt.methods import parse_options
 
     cls = _option_class(bp.problem.task.kind, method)
@@ -331,6 +358,18 @@ def _check_options(bp: BatchProblem, method: str, combo: dict) -> dict:
         src = "--param" if key in combo else bp.problem.source
         raise BadInputError(exc.reason, source=src, field=exc.field) from None
     return {k: getattr(opts, k) for k in combo}
+
+
+def _check_problem(bp: BatchProblem, methods: Sequence[str]) -> None:
+    """What :func:`hrm_opt.methods.preflight.preflight` checks of a problem, once per problem:
+    its ``[methods.*]`` tables, its seed, and its start for the methods that need a free one."""
+    from hrm_opt.methods.preflight import check_method_tables, check_seed, check_start
+
+    prob = bp.problem
+    check_method_tables(prob)
+    check_seed(bp.default_seed, "task.reference.seed", prob.source)
+    if any(get_method(m, prob.task.kind).needs_free_start for m in methods):
+        check_start(prob)
 
 
 def plan_batch(
@@ -387,6 +426,7 @@ def plan_batch(
     for bp in problems:
         prob = bp.problem
         kind = prob.task.kind
+        _check_problem(bp, [m for m in methods if m in available_methods(kind)])
         for m in methods:
             if m not in available_methods(kind):
                 plan.inapplicable.append((prob.name, m))

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from hrm_opt.apps.batch.plan import RunSpec
 from hrm_opt.apps.batch.store import ResultStore, RunRecord, check_store
-from hrm_opt.exceptions import BadInputError
+from hrm_opt.ranges import MAX_TIME_LIMIT, check_ranges, option
 
 __all__ = ["BatchOptions", "BatchReport", "run_batch", "prebuild"]
 
@@ -37,33 +37,25 @@ class BatchOptions:
     ----------
     workers : int or None
         Worker processes at a time (local pool or ``--dask local``). Default
-        ``os.cpu_count()``.
+        ``os.cpu_count()``; range [1, 4096].
     dask : str or None
         Dask scheduler address, ``"local"`` for a ``LocalCluster``, or None for the local
         process pool.
     timeout_s : float or None
         Wall-clock limit per run, worker start-up included [s]; a run over it is stored
-        as ``error`` ("timed out after ... s"). Default None (no limit).
+        as ``error`` ("timed out after ... s"). Default None (no limit); range
+        (0, 86400] s.
     retry_errors : bool
         Run again the runs stored with status ``error`` (and replace their rows).
     """
 
-    workers: int | None = None
-    dask: str | None = None
-    timeout_s: float | None = None
-    retry_errors: bool = False
+    workers: int | None = option(None, ge=1, le=4096, kind=int)
+    dask: str | None = option(None, kind=str)
+    timeout_s: float | None = option(None, gt=0.0, le=MAX_TIME_LIMIT, unit="s", kind=float)
+    retry_errors: bool = option(False)
 
     def __post_init__(self) -> None:
-        if self.workers is not None and (not isinstance(self.workers, int) or self.workers < 1):
-            raise BadInputError(
-                f"must be a positive integer, got {self.workers!r}", field="workers"
-            )
-        if self.timeout_s is not None and not (
-            math.isfinite(self.timeout_s) and self.timeout_s > 0
-        ):
-            raise BadInputError(
-                f"must be a positive number of seconds, got {self.timeout_s!r}", field="timeout_s"
-            )
+        check_ranges(self)
 
 
 @dataclass

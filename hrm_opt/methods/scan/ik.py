@@ -36,6 +36,7 @@ import numpy as np
 
 from hrm_opt.constants import CLEARANCE_MARGIN
 from hrm_opt.constraints.ik_rows import link_points
+from hrm_opt.ranges import MAX_MARGIN, check_ranges, option
 from hrm_opt.result import Status
 
 __all__ = ["IkOptions", "IkResult", "IkBase", "link_points"]
@@ -48,41 +49,46 @@ class IkOptions:
     Attributes
     ----------
     margin : float
-        Required clearance between links and obstacles [m]. Default 0.003.
+        Required clearance between links and obstacles [m]. Default 0.003; range
+        [0, 1] m.
     link_samples : int
-        Points per link for the clearance rows (ends included). Default 5.
+        Points per link for the clearance rows (ends included). Default 5; range [2, 101].
     mesh_reach : float
-        Link points farther than this from a mesh get no row for it [m]. Default 0.15.
+        Link points farther than this from a mesh get no row for it [m]. Default 0.15;
+        range (0, 10] m.
     w_confined : float
         Weight of confined-region joints in ``||q - q_prev||_W^2`` (work region: 1).
-        Default 100.
+        Default 100; range (0, 1e+06].
     position_tolerance : float
-        Tip position tolerance [m]. Default 1e-4.
+        Tip position tolerance [m]. Default 1e-4; range (0, 0.1] m.
     axis_tolerance : float
-        Camera-axis tolerance [rad]. Default 0.01.
+        Camera-axis tolerance [rad]. Default 0.01; range (0, 3.14159] rad.
     max_iterations : int
-        IPOPT iterations / QP steps per scan point. Default 200.
+        IPOPT iterations / QP steps per scan point. Default 200; range [1, 100000].
     outer_iterations : int
-        Mesh-linearisation refreshes per scan point (``nlp``). Default 3.
+        Mesh-linearisation refreshes per scan point (``nlp``). Default 3; range [1, 100].
     qp_solver : str
         qpsolvers backend of ``qp``. Default ``"osqp"``.
     damper_gain : float
-        ``xi`` of the velocity damper (``qp``), in (0, 1]. Default 0.5.
+        ``xi`` of the velocity damper (``qp``). Default 0.5; range (0, 1].
     step_limit : float
-        Largest joint step per QP iteration [rad]. Default 0.2.
+        Largest joint step per QP iteration [rad]. Default 0.2; range (0, 3.14159] rad.
     """
 
-    margin: float = CLEARANCE_MARGIN
-    link_samples: int = 5
-    mesh_reach: float = 0.15
-    w_confined: float = 100.0
-    position_tolerance: float = 1e-4
-    axis_tolerance: float = 0.01
-    max_iterations: int = 200
-    outer_iterations: int = 3
-    qp_solver: str = "osqp"
-    damper_gain: float = 0.5
-    step_limit: float = 0.2
+    margin: float = option(CLEARANCE_MARGIN, ge=0.0, le=MAX_MARGIN, unit="m")
+    link_samples: int = option(5, ge=2, le=101)
+    mesh_reach: float = option(0.15, gt=0.0, le=10.0, unit="m")
+    w_confined: float = option(100.0, gt=0.0, le=1e6)
+    position_tolerance: float = option(1e-4, gt=0.0, le=0.1, unit="m")
+    axis_tolerance: float = option(0.01, gt=0.0, le=math.pi, unit="rad")
+    max_iterations: int = option(200, ge=1, le=100000)
+    outer_iterations: int = option(3, ge=1, le=100)
+    qp_solver: str = option("osqp")
+    damper_gain: float = option(0.5, gt=0.0, le=1.0)
+    step_limit: float = option(0.2, gt=0.0, le=math.pi, unit="rad")
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
 
 
 @dataclass

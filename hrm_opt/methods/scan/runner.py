@@ -17,6 +17,7 @@ import numpy as np
 
 from hrm_opt.exceptions import BadInputError, SolverError
 from hrm_opt.methods.scan.ik import IkOptions, IkResult
+from hrm_opt.ranges import option
 from hrm_opt.result import PointOutcome, Result, Status
 
 __all__ = ["ScanOptions", "run_scan", "point_solver", "joint_motion"]
@@ -29,16 +30,16 @@ class ScanOptions(IkOptions):
     Attributes
     ----------
     tolerance : float
-        Convergence threshold ``D`` of the heuristic [m]. Default 1e-5.
+        Convergence threshold ``D`` of the heuristic [m]. Default 1e-5; range (0, 0.1] m.
     heuristic_iterations : int
-        Iteration cap of the heuristic. Default 500.
+        Iteration cap of the heuristic. Default 500; range [1, 1000000].
     collision_check : bool
         Assess each heuristic update with the 3DSE (default True).
     """
 
-    tolerance: float = 1e-5
-    heuristic_iterations: int = 500
-    collision_check: bool = True
+    tolerance: float = option(1e-5, gt=0.0, le=0.1, unit="m")
+    heuristic_iterations: int = option(500, ge=1, le=1000000)
+    collision_check: bool = option(True)
 
     def ik_options(self) -> IkOptions:
         """The :class:`IkOptions` part (for ``nlp`` and ``qp``)."""

@@ -130,6 +130,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hrm_opt.exceptions import BadInputError
+from hrm_opt.ranges import check_ranges, option
 from hrm_opt.result import Status
 
 __all__ = [
@@ -160,44 +161,30 @@ class SerpentineOptions:
     Parameters
     ----------
     tolerance : float
-        Tip tolerance ``D`` [m]: converged when ``|P_N - P_T| <= D``.
+        Tip tolerance ``D`` [m]: converged when ``|P_N - P_T| <= D``. Default 1e-6; range
+        (0, 0.1] m.
     max_iterations : int
-        Iteration cap (one iteration = forward + backward pass), ``>= 1``.
+        Iteration cap (one iteration = forward + backward pass). Default 500; range
+        [1, 1000000].
     forward_cones : bool
         Also apply the joint cones in the forward pass (FABRIK convention). ``True``
         converges faster and more reliably (see the module docstring).
     stall_window : int
         Progress window ``W`` [iterations]: stop (not converged) when the tip error is
         above ``stall_ratio`` times the error ``W`` iterations earlier; ``0`` disables.
+        Default 20; range [0, 1000000].
     stall_ratio : float
-        Required error reduction factor per window, in ``(0, 1]``.
+        Required error reduction factor per window. Default 0.9; range (0, 1].
     """
 
-    tolerance: float = 1e-6
-    max_iterations: int = 500
-    forward_cones: bool = True
-    stall_window: int = 20
-    stall_ratio: float = 0.9
+    tolerance: float = option(1e-6, gt=0.0, le=0.1, unit="m")
+    max_iterations: int = option(500, ge=1, le=1000000)
+    forward_cones: bool = option(True)
+    stall_window: int = option(20, ge=0, le=1000000)
+    stall_ratio: float = option(0.9, gt=0.0, le=1.0)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.tolerance) and self.tolerance > 0.0):
-            raise BadInputError(
-                f"must be a positive finite float, got {self.tolerance}", field="tolerance"
-            )
-        if isinstance(self.max_iterations, bool) or int(self.max_iterations) != self.max_iterations:
-            raise BadInputError(
-                f"must be an integer, got {self.max_iterations!r}", field="max_iterations"
-            )
-        if self.max_iterations < 1:
-            raise BadInputError(f"must be >= 1, got {self.max_iterations}", field="max_iterations")
-        if isinstance(self.stall_window, bool) or int(self.stall_window) != self.stall_window:
-            raise BadInputError(
-                f"must be an integer, got {self.stall_window!r}", field="stall_window"
-            )
-        if self.stall_window < 0:
-            raise BadInputError(f"must be >= 0, got {self.stall_window}", field="stall_window")
-        if not (math.isfinite(self.stall_ratio) and 0.0 < self.stall_ratio <= 1.0):
-            raise BadInputError(f"must be in (0, 1], got {self.stall_ratio!r}", field="stall_ratio")
+        check_ranges(self)
 
 
 @dataclass

@@ -45,13 +45,13 @@ import numpy as np
 
 from hrm_opt.constants import GEOMETRIC_MARGIN
 from hrm_opt.constraints.corner_clearance import SceneClearance
-from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
 from hrm_opt.methods.registry import register_method
+from hrm_opt.ranges import MAX_MARGIN, check_ranges, option
 from hrm_opt.result import Status
 from hrm_opt.robot.model import rotation_about
 
@@ -65,37 +65,35 @@ class GeometricOptions:
     Attributes
     ----------
     delta_theta_deg : float
-        Rotation search step ``delta theta`` [deg]. Default 2.
+        Rotation search step ``delta theta`` [deg]. Default 2; range (0, 30] deg.
     max_rotations : int
-        Rotation steps per side ``I_m``. Default 30 (up to 60 deg).
+        Rotation steps per side ``I_m``. Default 30 (up to 60 deg); range [1, 1000].
     lookahead : int
         ``q``: the following node is put on the segment towards ``T_{c+q}`` (eq. (14)).
-        Default 3.
+        Default 3; range [1, 100].
     margin : float
-        Clearance required between a 3DSE and the obstacles [m]. Default 0.002.
+        Clearance required between a 3DSE and the obstacles [m]. Default 0.002; range
+        [0, 1] m.
     max_updates : int
-        Cap on the number of corners updated. Default 200.
+        Cap on the number of corners updated. Default 200; range [1, 100000].
     slack_links : int
         Links kept free for detours when the reference is planned (only the last ``N``
-        links may leave the base line). Default 1.
+        links may leave the base line). Default 1; range [0, 100].
     lookahead_search : int
         If the segment towards ``T_{c+q}`` does not clear the corner, ``q+1 .. q+this``
-        are tried too. Default 3.
+        are tried too. Default 3; range [0, 100].
     """
 
-    delta_theta_deg: float = 2.0
-    max_rotations: int = 30
-    lookahead: int = 3
-    margin: float = GEOMETRIC_MARGIN
-    max_updates: int = 200
-    slack_links: int = 1
-    lookahead_search: int = 3
+    delta_theta_deg: float = option(2.0, gt=0.0, le=30.0, unit="deg")
+    max_rotations: int = option(30, ge=1, le=1000)
+    lookahead: int = option(3, ge=1, le=100)
+    margin: float = option(GEOMETRIC_MARGIN, ge=0.0, le=MAX_MARGIN, unit="m")
+    max_updates: int = option(200, ge=1, le=100000)
+    slack_links: int = option(1, ge=0, le=100)
+    lookahead_search: int = option(3, ge=0, le=100)
 
     def __post_init__(self) -> None:
-        if not (0 < self.delta_theta_deg <= 30):
-            raise BadInputError("must be in (0, 30]", field="delta_theta_deg")
-        if self.lookahead < 1 or self.max_rotations < 1:
-            raise BadInputError("lookahead and max_rotations must be >= 1", field="lookahead")
+        check_ranges(self)
 
 
 def _corner_nodes(nodes, c, virtual):

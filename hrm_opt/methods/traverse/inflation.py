@@ -15,11 +15,13 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from hrm_opt.constants import PLANNERS
 from hrm_opt.geometry.tracking import discretize
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, plan_reference
 from hrm_opt.methods.registry import register_method
+from hrm_opt.ranges import MAX_MARGIN, MAX_TIME_LIMIT, check_ranges, option
 from hrm_opt.result import Status
 
 __all__ = ["InflationOptions", "solve_inflation"]
@@ -32,19 +34,23 @@ class InflationOptions:
     Attributes
     ----------
     margin : float or None
-        Inflation [m]; default ``None`` = the robot's link radius.
+        Inflation [m]; default ``None`` = the robot's link radius; range [0, 1] m.
     planner : str
-        OMPL planner. Default ``rrtconnect``.
+        OMPL planner. Default ``rrtconnect``; one of: rrtconnect, rrt, rrtstar, prm,
+        bitstar.
     time_limit : float
-        Planning time per attempt [s]. Default 2.
+        Planning time per attempt [s]. Default 2; range (0, 86400] s.
     attempts : int
-        Planner runs with successive seeds. Default 5.
+        Planner runs with successive seeds. Default 5; range [1, 1000].
     """
 
-    margin: float | None = None
-    planner: str = "rrtconnect"
-    time_limit: float = 2.0
-    attempts: int = 5
+    margin: float | None = option(None, ge=0.0, le=MAX_MARGIN, unit="m", kind=float)
+    planner: str = option(PLANNERS[0], choices=PLANNERS)
+    time_limit: float = option(2.0, gt=0.0, le=MAX_TIME_LIMIT, unit="s")
+    attempts: int = option(5, ge=1, le=1000)
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
 
 
 def solve_inflation(problem, options=None, seed: int = 0) -> PathPlan:

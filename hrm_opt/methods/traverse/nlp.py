@@ -23,19 +23,20 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.traverse.path_problem import (
+    WARM_STARTS,
     PathOptOptions,
     PathOptProblem,
     cached_solver,
     prebuild_path_problem,
     solve_path_problem,
 )
+from hrm_opt.ranges import option
 
 __all__ = ["NlpOptions", "solve_nlp", "NlpSolver", "DeadlineCallback"]
 
@@ -49,28 +50,28 @@ class NlpOptions(PathOptOptions):
     Attributes
     ----------
     warm_start : str
-        ``"geometric"`` (the paper's Algorithm 1 result, default) or ``"reference"``.
+        ``"geometric"`` (the paper's Algorithm 1 result, default) or ``"reference"``;
+        one of: geometric, reference.
     tol : float
-        IPOPT's convergence tolerance. Default 1e-6.
+        IPOPT's convergence tolerance. Default 1e-6; range (0, 1].
     feasibility_tol : float
         Largest constraint violation accepted at the end (rows in their own units,
-        metres for clearances). Default 1e-6.
+        metres for clearances). Default 1e-6; range (0, 0.01].
     jit : bool
         Compile the NLP's functions to machine code with the system C compiler (CasADi
         JIT): slower to build, much faster to solve. Falls back to the interpreter when
         no compiler works. Default False.
+    hessian : str
+        IPOPT's ``hessian_approximation``: ``"exact"`` (default, the Lagrangian Hessian
+        of the problem's functions) or ``"limited-memory"`` (L-BFGS); one of: exact,
+        limited-memory.
     """
 
-    warm_start: str = "geometric"
-    tol: float = 1e-6
-    feasibility_tol: float = 1e-6
-    jit: bool = False
-    hessian: str = "exact"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.warm_start not in ("geometric", "reference"):
-            raise BadInputError("must be 'geometric' or 'reference'", field="warm_start")
+    warm_start: str = option("geometric", choices=WARM_STARTS)
+    tol: float = option(1e-6, gt=0.0, le=1.0)
+    feasibility_tol: float = option(1e-6, gt=0.0, le=0.01)
+    jit: bool = option(False)
+    hessian: str = option("exact", choices=("exact", "limited-memory"))
 
 
 class DeadlineCallback(ca.Callback):

@@ -58,14 +58,16 @@ from hrm_opt.constraints.corner_clearance import (
     surface_clearance,
 )
 from hrm_opt.constraints.path_rows import Bend, GoalReach, LinkLength
-from hrm_opt.exceptions import BadInputError, TimeLimitReached
+from hrm_opt.exceptions import TimeLimitReached
 from hrm_opt.geometry.tracking import NodePath
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.deadline import current_deadline, time_budget
+from hrm_opt.ranges import MAX_MARGIN, MAX_TIME_LIMIT, check_ranges, option
 from hrm_opt.result import Status
 
 __all__ = [
     "PathOptOptions",
+    "WARM_STARTS",
     "PathOptProblem",
     "RowGroup",
     "plan_from_solution",
@@ -75,6 +77,11 @@ __all__ = [
 ]
 
 
+#: Where the optimisers (``nlp``, ``sqp``) start: ``"geometric"`` (Algorithm 1's result) or
+#: ``"reference"`` (the discretised reference path).
+WARM_STARTS = ("geometric", "reference")
+
+
 @dataclass(frozen=True)
 class PathOptOptions:
     """Weights and settings of the path optimisation problem.
@@ -82,43 +89,46 @@ class PathOptOptions:
     Attributes
     ----------
     margin : float
-        Clearance ``m`` required between every 3DSE and every obstacle [m]. Default 0.003.
+        Clearance ``m`` required between every 3DSE and every obstacle [m]. Default 0.003;
+        range [0, 1] m.
     w_length : float
-        Weight of the path length [1/m]. Default 1.
+        Weight of the path length [1/m]. Default 1; range [0, 1e+06].
     w_smooth : float
-        Weight of the change of deflection (dimensionless). Default 0.05.
+        Weight of the change of deflection (dimensionless). Default 0.05; range [0, 1e+06].
     w_bend : float
-        Weight of the deflection itself. Default 0.01.
+        Weight of the deflection itself. Default 0.01; range [0, 1e+06].
     w_deviation : float
-        Weight of the deviation from the initial nodes. Default 0 (off).
+        Weight of the deviation from the initial nodes. Default 0 (off); range [0, 1e+06].
     goal_tolerance : float or None
-        Tip tolerance at the goal [m]; default half the task's tolerance.
+        Tip tolerance at the goal [m]; default half the task's tolerance; range (0, 1] m.
     envelope_samples : int
-        Samples of each corner's envelope curve. Default 31.
+        Samples of each corner's envelope curve. Default 31; range [3, 201].
     link_samples : int
-        Samples along each straight link. Default 25.
+        Samples along each straight link. Default 25; range [2, 201].
     near_distance : float
         Broad-phase reach: obstacles within this of a corner's samples get rows [m].
-        Default 0.12.
+        Default 0.12; range (0, 10] m.
     outer_iterations : int
-        Refreshes of the nearby sets and mesh linearisations. Default 4.
+        Refreshes of the nearby sets and mesh linearisations. Default 4; range [1, 100].
     max_iterations : int
-        Iteration cap of the inner solver (IPOPT iterations / SQP steps). Default 200.
+        Iteration cap of the inner solver (IPOPT iterations / SQP steps). Default 200;
+        range [1, 100000].
     softmin_sharpness : float
         ``s`` of the soft minimum over a corner's samples [1/m]; the soft minimum is below
         the true minimum by at most ``log(samples) / s`` (1.2 mm at the defaults), so the
-        row stays conservative. Default 3000.
+        row stays conservative. Default 3000; range [10, 1e+07] 1/m.
     time_limit : float
         Wall-clock limit of the whole solve [s]: the warm start (reference planning,
         Algorithm 1), loading or building the functions, the solver's iterations and the
         certification (:mod:`hrm_opt.methods.deadline`). Reaching it ends the run with
-        status ``failed`` and a message naming the phase, never a hang. Default 30.
+        status ``failed`` and a message naming the phase, never a hang. Default 30; range
+        (0, 86400] s.
     mesh_points : int
         Surface points per corner in its clearance row against the meshes (the most
-        critical ones of any mesh, chosen at every refresh). Default 16.
+        critical ones of any mesh, chosen at every refresh). Default 16; range [1, 1000].
     mesh_band : float
         Surface points whose smooth-form clearance exceeds the margin by more than this
-        at a refresh get no row until the next refresh [m]. Default 0.02.
+        at a refresh get no row until the next refresh [m]. Default 0.02; range [0, 1] m.
     slots : int
         Clearance rows per corner and analytic obstacle type, each holding one of the
         corner's nearest obstacles of that type (refreshed between outer iterations).
@@ -127,25 +137,25 @@ class PathOptOptions:
         of two, so problems of one robot share their functions whatever their scenes' size;
         if a corner later has more nearby obstacles than slots, the solve is repeated with
         a slot for every obstacle. ``n > 0``: ``n`` (rounded up likewise, at most one
-        per obstacle).
+        per obstacle). Range [0, 4096].
     """
 
-    margin: float = CLEARANCE_MARGIN
-    w_length: float = 1.0
-    w_smooth: float = 0.05
-    w_bend: float = 0.01
-    w_deviation: float = 0.0
-    goal_tolerance: float | None = None
-    envelope_samples: int = 31
-    link_samples: int = 25
-    near_distance: float = BROAD_PHASE_REACH
-    outer_iterations: int = 4
-    max_iterations: int = 200
-    softmin_sharpness: float = 3000.0
-    time_limit: float = 30.0
-    mesh_points: int = 16
-    mesh_band: float = 0.02
-    slots: int = 0
+    margin: float = option(CLEARANCE_MARGIN, ge=0.0, le=MAX_MARGIN, unit="m")
+    w_length: float = option(1.0, ge=0.0, le=1e6)
+    w_smooth: float = option(0.05, ge=0.0, le=1e6)
+    w_bend: float = option(0.01, ge=0.0, le=1e6)
+    w_deviation: float = option(0.0, ge=0.0, le=1e6)
+    goal_tolerance: float | None = option(None, gt=0.0, le=1.0, unit="m", kind=float)
+    envelope_samples: int = option(31, ge=3, le=201)
+    link_samples: int = option(25, ge=2, le=201)
+    near_distance: float = option(BROAD_PHASE_REACH, gt=0.0, le=10.0, unit="m")
+    outer_iterations: int = option(4, ge=1, le=100)
+    max_iterations: int = option(200, ge=1, le=100000)
+    softmin_sharpness: float = option(3000.0, ge=10.0, le=1e7, unit="1/m")
+    time_limit: float = option(30.0, gt=0.0, le=MAX_TIME_LIMIT, unit="s")
+    mesh_points: int = option(16, ge=1, le=1000)
+    mesh_band: float = option(0.02, ge=0.0, le=1.0, unit="m")
+    slots: int = option(0, ge=0, le=4096)
 
     #: ``time_limit`` bounds the whole :func:`~hrm_opt.methods.solve.solve` call
     #: (:func:`~hrm_opt.methods.deadline.call_time_limit`).
@@ -158,14 +168,7 @@ class PathOptOptions:
         return PathOptOptions(**{f.name: getattr(self, f.name) for f in fields})
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.margin) and self.margin >= 0):
-            raise BadInputError(f"must be >= 0, got {self.margin}", field="margin")
-        if not (isinstance(self.slots, int) and self.slots >= 0):
-            raise BadInputError(f"must be an integer >= 0, got {self.slots!r}", field="slots")
-        if self.envelope_samples < 3 or self.link_samples < 2:
-            raise BadInputError(
-                "envelope_samples >= 3 and link_samples >= 2 are needed", field="envelope_samples"
-            )
+        check_ranges(self)
 
 
 @dataclass

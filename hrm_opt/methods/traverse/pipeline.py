@@ -26,6 +26,7 @@ from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
 from hrm_opt.methods.registry import register_method
+from hrm_opt.ranges import MAX_TIME_LIMIT, SEED_MAX, check_ranges, option
 from hrm_opt.result import Status
 
 __all__ = ["PipelineOptions", "solve_pipeline", "free_volume_report", "tube_clearance"]
@@ -38,19 +39,23 @@ class PipelineOptions:
     Attributes
     ----------
     replans : int
-        Re-plannings with the pipeline radius as clearance. Default 3.
+        Re-plannings with the pipeline radius as clearance. Default 3; range [0, 100].
     time_limit : float
-        Planning time per attempt [s]. Default 2.
+        Planning time per attempt [s]. Default 2; range (0, 86400] s.
     attempts : int
-        Planner runs with successive seeds per planning. Default 5.
+        Planner runs with successive seeds per planning. Default 5; range [1, 1000].
     volume_spacing : float
-        Grid spacing of the free-volume report [m]; 0 disables it. Default 0.01.
+        Grid spacing of the free-volume report [m]; 0 disables it. Default 0.01; range
+        0 (off) or in [0.005, 0.1] m (a finer grid needs gigabytes).
     """
 
-    replans: int = 3
-    time_limit: float = 2.0
-    attempts: int = 5
-    volume_spacing: float = 0.01
+    replans: int = option(3, ge=0, le=100)
+    time_limit: float = option(2.0, gt=0.0, le=MAX_TIME_LIMIT, unit="s")
+    attempts: int = option(5, ge=1, le=1000)
+    volume_spacing: float = option(0.01, ge=0.005, le=0.1, unit="m", off=0.0)
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
 
 
 def _path_polyline(problem, path: NodePath) -> np.ndarray:
@@ -168,7 +173,7 @@ def solve_pipeline(problem, options=None, seed: int = 0) -> PathPlan:
             problem,
             PlannerOptions(
                 time_limit=opts.time_limit,
-                seed=seed + attempt,
+                seed=(seed + attempt) % (SEED_MAX + 1),
                 margin=R,
                 attempts=opts.attempts,
             ),

@@ -61,12 +61,14 @@ from hrm_opt.methods.qp_settings import (
 )
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.traverse.path_problem import (
+    WARM_STARTS,
     PathOptOptions,
     PathOptProblem,
     cached_solver,
     prebuild_path_problem,
     solve_path_problem,
 )
+from hrm_opt.ranges import option
 
 __all__ = [
     "SqpOptions",
@@ -168,43 +170,51 @@ class SqpOptions(PathOptOptions):
         ``qpsolvers`` backend of the elastic QPs, or ``"auto"`` (default): PIQP when
         ``qp_solver`` is ``"auto"``, else ``qp_solver``'s backend.
     trust_radius : float
-        Initial trust region (inf-norm of the step) [m]. Default 0.02.
+        Initial trust region (inf-norm of the step) [m]. Default 0.02; range (0, 1] m.
     min_trust_radius : float
-        Stop when the trust region shrinks below this [m]. Default 1e-6.
+        Stop when the trust region shrinks below this [m]. Default 1e-6; range
+        (0, 0.1] m, at most ``trust_radius``.
     penalty : float
         Initial l1 penalty ``mu`` per metre of violation (every row is scaled to metres).
-        Default 1.
+        Default 1; range (0, 1e+12], at most ``max_penalty``.
     max_penalty : float
-        Cap of the penalty. Default 1e6.
+        Cap of the penalty. Default 1e6; range (0, 1e+12].
     feasibility_tol : float
-        Largest violation accepted at the end (rows in their own units). Default 1e-6.
+        Largest violation accepted at the end (rows in their own units). Default 1e-6;
+        range (0, 0.01].
     step_tol : float
-        Converged when the step is below this [m]. Default 1e-7.
+        Converged when the step is below this [m]. Default 1e-7; range (0, 0.1] m.
     improve_tol : float
         Converged when feasible and four iterations improved the merit by less than this
-        fraction. Default 1e-3.
+        fraction. Default 1e-3; range (0, 1].
     warm_start : str
-        ``"geometric"`` (default) or ``"reference"``.
+        ``"geometric"`` (default) or ``"reference"``; one of: geometric, reference.
     """
 
-    qp_solver: str = "auto"
-    elastic_qp_solver: str = "auto"
-    trust_radius: float = 0.02
-    min_trust_radius: float = 1e-6
-    penalty: float = 1.0
-    max_penalty: float = 1e6
-    feasibility_tol: float = 1e-6
-    step_tol: float = 1e-7
-    improve_tol: float = 1e-3
-    warm_start: str = "geometric"
+    qp_solver: str = option("auto")
+    elastic_qp_solver: str = option("auto")
+    trust_radius: float = option(0.02, gt=0.0, le=1.0, unit="m")
+    min_trust_radius: float = option(1e-6, gt=0.0, le=0.1, unit="m")
+    penalty: float = option(1.0, gt=0.0, le=1e12)
+    max_penalty: float = option(1e6, gt=0.0, le=1e12)
+    feasibility_tol: float = option(1e-6, gt=0.0, le=0.01)
+    step_tol: float = option(1e-7, gt=0.0, le=0.1, unit="m")
+    improve_tol: float = option(1e-3, gt=0.0, le=1.0)
+    warm_start: str = option("geometric", choices=WARM_STARTS)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.warm_start not in ("geometric", "reference"):
-            raise BadInputError("must be 'geometric' or 'reference'", field="warm_start")
-        for name in ("qp_solver", "elastic_qp_solver"):
-            if not getattr(self, name):
-                raise BadInputError("must name a qpsolvers backend or be 'auto'", field=name)
+        if self.min_trust_radius > self.trust_radius:
+            raise BadInputError(
+                f"must be at most trust_radius ({self.trust_radius:g} m), got "
+                f"{self.min_trust_radius:g}",
+                field="min_trust_radius",
+            )
+        if self.penalty > self.max_penalty:
+            raise BadInputError(
+                f"must be at most max_penalty ({self.max_penalty:g}), got {self.penalty:g}",
+                field="penalty",
+            )
 
 
 def _numeric(fn) -> Evaluator:
