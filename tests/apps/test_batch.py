@@ -150,7 +150,7 @@ def test_small_batch_stores_all_rows(small_db):
 def test_rerun_stores_nothing_new(small_db, capsys):
     before = rows(small_db, "id, finished_at")
     assert main("batch", SINE, CYL2, "--methods", "geometric", "--db", small_db, "--quiet") == 0
-    assert "3 already stored, 0 run now" in capsys.readouterr().out
+    assert "3 runs, 3 already stored; 0 now; 0 to do" in capsys.readouterr().out
     assert rows(small_db, "id, finished_at") == before
 
 

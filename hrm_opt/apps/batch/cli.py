@@ -6,12 +6,15 @@ solves the cross product of problems, methods, option values (``--param``) and s
 (``--workers N``) or on Dask (``--dask ADDRESS`` or ``--dask local``), storing each run
 in SQLite as it finishes (see :mod:`hrm_opt.apps.batch.run`). Re-running the same
 command skips the runs already stored, so an interrupted batch is resumed by running it
-again.
+again; two batches of one plan on one database share its runs (each claimed before it
+starts). A database that cannot be written is refused before any run, unless there is
+nothing new to run.
 
 ``hrm-opt report results.sqlite --group-by method,problem`` prints the runs, success
 rate, medians and 95th percentiles of path length, clearance and solve time per group,
 and writes them as CSV (``--csv``) or bars (``--plot``) (see
-:mod:`hrm_opt.apps.batch.report`).
+:mod:`hrm_opt.apps.batch.report`); it reads a database in a read-only folder too, and
+with ``--read-only`` writes nothing at all.
 
 :func:`register` adds both to ``hrm-opt``'s subparsers. This is the only module of
 :mod:`hrm_opt.apps.batch` that prints, and the only one that draws a progress bar (tqdm,
@@ -23,6 +26,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from pathlib import Path
 
 from hrm_opt.apps import outputs
 from hrm_opt.apps.batch.plan import collect_problems, parse_params, parse_seeds, plan_batch
@@ -67,14 +71,18 @@ def _positive_seconds(text: str) -> float:
 
 
 def _progress_bar(quiet: bool):
-    """``(on_start, progress, close)`` callbacks drawing a tqdm bar on stderr."""
-    state: dict = {"bar": None, "ok": 0, "failed": 0, "error": 0}
+    """``(on_start, progress, on_others, close)`` callbacks drawing a tqdm bar on stderr."""
+    state: dict = {"bar": None, "ok": 0, "failed": 0, "error": 0, "others": 0}
     if quiet:
-        return None, None, lambda: None
+        return None, None, None, lambda: None
     try:
         from tqdm import tqdm
     except ImportError:  # pragma: no cover - tqdm is a dependency
-        return None, None, lambda: None
+        return None, None, None, lambda: None
+
+    def postfix() -> str:
+        text = f"ok {state['ok']}, failed {state['failed']}, error {state['error']}"
+        return text + (f"; {state['others']} by another batch" if state["others"] else "")
 
     def on_start(todo: int, skipped: int) -> None:
         if todo:
@@ -85,16 +93,45 @@ def _progress_bar(quiet: bool):
         key = {"success": "ok", "error": "error"}.get(rec.status, "failed")
         state[key] += 1
         bar = state["bar"]
-        bar.set_postfix_str(
-            f"ok {state['ok']}, failed {state['failed']}, error {state['error']}", refresh=False
-        )
+        bar.set_postfix_str(postfix(), refresh=False)
         bar.update()
+
+    def on_others(n: int) -> None:
+        state["others"] += n
+        bar = state["bar"]
+        bar.set_postfix_str(postfix(), refresh=False)
+        bar.update(n)
 
     def close() -> None:
         if state["bar"] is not None:
             state["bar"].close()
 
-    return on_start, progress, close
+    return on_start, progress, on_others, close
+
+
+
+def _runs(n: int) -> str:
+    return f"{n} run" if n == 1 else f"{n} runs"
+
+
+def format_report(report) -> str:
+    """The summary of :func:`run_batch`'s report: what this process ran and what other
+    batches on the database ran meanwhile, what is left, the statuses, e.g. ``12 runs,
+    0 already stored; 12 now in 25.9 s (8 by this process on 2 local workers, 0.31
+    runs/s; 4 by another batch); 0 to do; success 12``."""
+    head = f"{_runs(report.total)}, {report.skipped} already stored"
+    if report.executor:
+        workers = "worker" if report.workers == 1 else "workers"
+        mine = f"{report.stored} by this process on {report.workers} {report.executor} {workers}"
+        if report.stored:
+            mine += f", {report.throughput:.2f} runs/s"
+        others = f"; {report.by_others} by another batch" if report.by_others else ""
+        now = report.stored + report.by_others
+        head += f"; {now} now in {report.elapsed_s:.1f} s ({mine}{others})"
+    else:
+        head += "; 0 now"
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(report.statuses.items()))
+    return f"{head}; {report.todo} to do" + (f"; {counts}" if counts else "")
 
 
 def _cmd_batch(args) -> int:
@@ -122,22 +159,14 @@ def _cmd_batch(args) -> int:
             "the workers load them from the cache",
             file=sys.stderr,
         )
-    on_start, progress, close = _progress_bar(args.quiet)
+    on_start, progress, on_others, close = _progress_bar(args.quiet)
     try:
-        report = run_batch(plan.runs, args.db, options, on_start=on_start, progress=progress)
+        report = run_batch(
+            plan.runs, args.db, options, on_start=on_start, progress=progress, on_others=on_others
+        )
     finally:
         close()
-    counts = ", ".join(f"{k} {v}" for k, v in sorted(report.statuses.items()))
-    ran = (
-        f"{report.stored} run now in {report.elapsed_s:.1f} s on {report.workers} "
-        f"{report.executor} workers, {report.throughput:.2f} runs/s"
-        if report.executor
-        else "0 run now"
-    )
-    print(
-        f"batch: {report.total} runs ({report.skipped} already stored, {ran}); {counts}; "
-        f"results in {args.db}"
-    )
+    print(f"batch: {format_report(report)}; results in {args.db}")
     if plan.inapplicable:
         p, m = plan.inapplicable[0]
         print(
@@ -161,8 +190,22 @@ def _cmd_report(args) -> int:
     outputs.check_outputs(
         {"--csv": args.csv, "--plot": args.plot}, formats={"--plot": outputs.PLOT_FORMATS}
     )
-    with ResultStore(args.db, readonly=True) as store:
+    with ResultStore(args.db, readonly=True, immutable=args.read_only) as store:
         rows = store.rows()
+        claims = store.claims()
+        immutable = store.immutable
+    wal = Path(f"{args.db}-wal")
+    if immutable and wal.is_file() and wal.stat().st_size > 0:
+        print(
+            f"note: {args.db} opened read-only and immutable; runs still in {wal.name} "
+            "(a batch that has not finished) are not shown",
+            file=sys.stderr,
+        )
+    if claims:
+        stale = sum(c.stale() for c in claims)
+        hosts = ", ".join(sorted({f"pid {c.pid} on {c.host}" for c in claims}))
+        gone = f" ({stale} of them by a batch that is gone)" if stale else ""
+        print(f"{_runs(len(claims))} being computed now ({hosts}){gone}")
     if not rows:
         print(f"{args.db}: no runs stored")
         return EXIT_OK
@@ -255,6 +298,12 @@ def register(sub) -> None:
         "--group-by",
         default="method,options",
         help=f"comma-separated columns of {', '.join(GROUP_KEYS)} (default method,options)",
+    )
+    r.add_argument(
+        "--read-only",
+        action="store_true",
+        help="open the database immutable: nothing is written, not even SQLite's side files "
+        "(read-only media); runs a running batch has not checkpointed yet are not seen",
     )
     r.add_argument("--csv", metavar="FILE", help="write the table as CSV")
     r.add_argument("--plot", metavar="FILE.png", help="draw the table as bars")
