@@ -17,7 +17,10 @@ import sys
 import time
 from pathlib import Path
 
+from hrm_opt._files import atomic_write_text
+from hrm_opt.apps import outputs
 from hrm_opt.apps.compare import compare, format_table, paired, summarize
+from hrm_opt.exceptions import BadInputError
 from hrm_opt.problem.families import family_problems
 from hrm_opt.problem.problem import load_problem
 
@@ -32,6 +35,11 @@ def main(argv=None) -> int:
     ap.add_argument("--no-shipped", action="store_true")
     ap.add_argument("--out", default="out/compare.json")
     a = ap.parse_args(argv)
+    try:  # before the comparison's minutes, not after
+        outputs.check_writable(a.out, "--out", make_folder=True)
+    except BadInputError as exc:
+        print(f"compare.py: error: {exc}", file=sys.stderr)
+        return 2
     methods = a.methods.split(",")
     opts = {m: {"time_limit": a.time_limit} for m in ("nlp", "sqp")}
     families = a.family or [
@@ -75,10 +83,16 @@ def main(argv=None) -> int:
             "results": [r.to_dict() for r in results],
         }
     out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=1, default=float))
-    print(f"wrote {out}")
-    return 0
+    text = json.dumps(report, indent=1, default=float)
+
+    def write(path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, text)
+
+    saved = outputs.save_and_tell(out, "--out", write, ".json")
+    if saved.path is not None:
+        print(f"wrote {saved.path}")
+    return 0 if saved.ok else 1
 
 
 if __name__ == "__main__":

@@ -25,7 +25,9 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing
 
 import numpy as np  # noqa: E402
 
-from hrm_opt.apps.plots import plot_envelope  # noqa: E402
+from hrm_opt.apps import outputs  # noqa: E402
+from hrm_opt.apps.plots import plot_envelope, save_figure  # noqa: E402
+from hrm_opt.exceptions import BadInputError  # noqa: E402
 from hrm_opt.geometry.envelope import deviation_hausdorff  # noqa: E402
 
 DEG = math.pi / 180.0
@@ -36,6 +38,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("out", nargs="?", default="out/fig9.png", help="PNG path")
     ap.add_argument("--radius", type=float, default=0.01, help="link radius d_w [m]")
     args = ap.parse_args(argv)
+    try:
+        outputs.check_writable(args.out, "out", outputs.PLOT_FORMATS, make_folder=True)
+    except BadInputError as exc:
+        print(f"fig9.py: error: {exc}", file=sys.stderr)
+        return 2
 
     import matplotlib
 
@@ -91,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     fig.tight_layout()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=150)
+    save_figure(fig, out, dpi=150)
     plt.close(fig)
     for a in (30, 60, 90):
         print(

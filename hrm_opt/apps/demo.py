@@ -65,6 +65,14 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="out")
     ap.add_argument("--problem", default="paper_cylinders")
     a = ap.parse_args(argv)
+    from hrm_opt.apps.outputs import check_folder
+    from hrm_opt.exceptions import BadInputError
+
+    try:  # before the solves, not after
+        check_folder(a.out, "--out")
+    except BadInputError as exc:
+        print(f"demo: error: {exc}", file=sys.stderr)
+        return 2
     from hrm_opt.apps.viewer import view_results
     from hrm_opt.methods import solve
     from hrm_opt.problem.problem import load_problem

@@ -68,7 +68,9 @@ def _refuse(path, option: str, message: str) -> BadInputError:
     return BadInputError(message, source=str(path), field=option)
 
 
-def check_writable(path: str | Path, option: str, formats: tuple[str, ...] = ()) -> Path:
+def check_writable(
+    path: str | Path, option: str, formats: tuple[str, ...] = (), make_folder: bool = False
+) -> Path:
     """Refuse an output file that cannot be written, before any work is done.
 
     Parameters
@@ -80,6 +82,9 @@ def check_writable(path: str | Path, option: str, formats: tuple[str, ...] = ())
     formats : tuple of str, optional
         Accepted name endings without the dot (e.g. :data:`PLOT_FORMATS`); a name
         without an ending is accepted too.
+    make_folder : bool
+        The caller creates a missing folder: accept one that can be created
+        (:func:`check_folder`).
 
     Returns
     -------
@@ -103,6 +108,9 @@ def check_writable(path: str | Path, option: str, formats: tuple[str, ...] = ())
     if formats and suffix and suffix not in formats:
         raise _refuse(p, option, f"cannot write .{suffix} files; valid: {', '.join(formats)}")
     folder = p.parent
+    if not folder.exists() and make_folder:
+        check_folder(folder, option)
+        return p
     if not folder.exists():
         raise _refuse(p, option, f"the folder '{folder}' does not exist")
     if not folder.is_dir():

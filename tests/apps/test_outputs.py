@@ -237,3 +237,14 @@ def test_check_writable_accepts_what_can_be_written(tmp_path):
     assert list(tmp_path.iterdir()) == [existing]  # the probe file is gone
     with pytest.raises(BadInputError, match="empty file name"):
         outputs.check_writable("", "--json")
+
+
+def test_check_writable_with_a_folder_the_caller_makes(tmp_path):
+    """Scripts that make their output folder (``scripts/compare.py --out``) accept a
+    missing one that can be made, and refuse one under a file."""
+    new = tmp_path / "new" / "sub" / "c.json"
+    assert outputs.check_writable(new, "--out", make_folder=True) == new
+    assert not (tmp_path / "new").exists()  # nothing made by the check
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(BadInputError, match="is a file, not a folder"):
+        outputs.check_writable(tmp_path / "file" / "c.json", "--out", make_folder=True)
