@@ -127,7 +127,7 @@ class Range:
             return f"one of: {', '.join(self.choices)}"
         if self.kind is bool:
             return "true or false"
-        text = f"range {self.bounds_text()}"
+        text = f"range {self.bounds_text().removeprefix('in ')}"
         if self.off is not None:
             text = f"range {_num(self.off)} (off) or {self.bounds_text()}"
         return text

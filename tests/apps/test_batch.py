@@ -343,3 +343,23 @@ def test_register_twice_is_harmless():
     batch_cli.register(sub)
     assert {"batch", "report"} <= set(sub.choices)
     assert os.environ.get("HRM_OPT_BATCH_FAULT") is None
+
+
+def test_planning_a_large_family_shows_progress(capsys):
+    """Generating and checking thousands of family members takes minutes: the command
+    line shows a progress line (the library reports through a callback, never prints)."""
+    from hrm_opt.apps.batch.cli import PROGRESS_FROM, _planning_progress
+
+    progress = _planning_progress(quiet=False)
+    for done in range(1, 11):
+        progress("family:cylinders?n=10", done, 10)  # small: no line
+    total = PROGRESS_FROM * 5
+    for done in range(1, total + 1):
+        progress("family:plates?n=1000", done, total)
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 10 and err[-1] == (
+        f"planning: family:plates?n=1000: {total}/{total} problems generated and checked"
+    )
+    quiet = _planning_progress(quiet=True)
+    quiet("family:plates?n=1000", total, total)
+    assert capsys.readouterr().err == ""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -176,3 +177,108 @@ def test_solve_prints_build_and_times_apart(tmp_path):
         assert phase in time_line
     second = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
     assert second.returncode == 0 and "building" not in second.stderr
+
+
+# ---------------------------------------------------------------- inputs refused before work
+# Issue 14's "inputs accepted that should be refused before any work": every one ends with
+# exit 2 and one line on stderr naming the file (or option) and the field, before any
+# solving - nothing else on stderr, numpy's and native libraries' output included.
+_CYL = (
+    (ROOT / "problems" / "paper_cylinders.toml")
+    .read_text()
+    .replace("models/urdf/hrm18.urdf", "hrm18")
+)
+_PLANNER = 'kind = "planner"\nplanner = "rrtconnect"\ntime_limit = 2.0\nseed = 0\n'
+_ROCK = '[[obstacles]]\ntype = "sphere"\nname = "rock"\ncenter = [0.5, 0.0, 0.0]\nradius = 0.03\n\n'
+_BAD_FILES = {
+    "nlp_time": (_CYL + "\n[methods.nlp]\ntime_limit = -5\n", "nlp", "methods.nlp.time_limit"),
+    "sqp_time": (_CYL + "\n[methods.sqp]\ntime_limit = -3\n", "sqp", "methods.sqp.time_limit"),
+    "margin_neg": (_CYL + "\n[methods.inflation]\nmargin = -1\n", "inflation",
+                   "methods.inflation.margin"),
+    "margin_huge": (_CYL + "\n[methods.inflation]\nmargin = 1e308\n", "inflation",
+                    "methods.inflation.margin"),
+    "attempts": (_CYL + "\n[methods.inflation]\nattempts = 0\n", "inflation",
+                 "methods.inflation.attempts"),
+    "max_iter": (_CYL + "\n[methods.nlp]\nmax_iterations = 0\n", "nlp",
+                 "methods.nlp.max_iterations"),
+    "teleport": (_CYL + "\n[methods.teleport]\nmargin = 0.01\n", "geometric", "methods.teleport"),
+    "ref_seed": (_CYL.replace("seed = 0", "seed = 99999999999999999999"), "geometric",
+                 "task.reference.seed"),
+    "start": (_CYL.replace("[[obstacles]]", _ROCK + "[[obstacles]]", 1), "geometric",
+              "base.position"),
+    "base": (_CYL.replace("position = [0.0, 0.0, 0.0]", "position = [1e308, 0.0, 0.0]"),
+             "geometric", "base.position"),
+    "long_ref": (_CYL.replace(_PLANNER, 'kind = "waypoints"\npoints = [[2.3e15, 0, 0]]\n'),
+                 "geometric", "task.reference.points[0]"),
+    "far_ref": (_CYL.replace(_PLANNER, 'kind = "waypoints"\npoints = [[500.0, 0.0, 0.0]]\n'),
+                "geometric", "task.reference.points[0]"),
+    "goal_tip": (_CYL.replace("goal = [2.05, 0.0, 0.0]", "goal = [1.028, 0.0, 0.0]"), "sqp",
+                 "task.goal"),
+    "mesh": ('[robot]\nurdf = "hrm16"\n[[obstacles]]\ntype = "mesh"\nfile = "junk.stl"\n'
+             '[task]\nkind = "traverse"\ngoal = [1.2, 0.0, 0.0]\n[task.reference]\n'
+             'kind = "planner"\n', "geometric", "obstacles[0].file"),
+}  # fmt: skip
+
+
+def _one_line(capfd, code: int) -> str:
+    out, err = capfd.readouterr()
+    assert code == 2, (out, err)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and "Warning" not in err
+    return lines[0]
+
+
+@pytest.mark.parametrize("case", sorted(_BAD_FILES))
+def test_bad_problem_files_exit_2_with_one_line(case, tmp_path, capfd, monkeypatch):
+    from hrm_opt.apps.cli import main
+
+    text, method, field = _BAD_FILES[case]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "junk.stl").write_text("this is not a mesh\n")
+    path = tmp_path / f"{case}.toml"
+    path.write_text(text)
+    line = _one_line(capfd, main(["solve", str(path), "--method", method]))
+    assert str(path) in line and f"field '{field}'" in line, line
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["solve", "paper_cylinders", "--method", "geometric", "--seed",
+          "99999999999999999999999"], "argument --seed: must be in 0 .. 4294967295"),
+        (["solve", "paper_cylinders", "--method", "geometric", "--seed", "-1"], "--seed"),
+        (["envelope", "--alpha-deg", "30", "--link-length", "0.1285", "--link-radius", "1e300"],
+         "field '--link-radius': must be a positive length of at most 10 m"),
+        (["envelope", "--alpha-deg", "30", "--link-length", "1e300", "--link-radius", "0.05"],
+         "field '--link-length'"),
+        (["batch", "paper_cylinders", "--methods", "inflation", "--param",
+          "inflation.margin=-1", "--db", "{db}"], "--param: field 'methods.inflation.margin'"),
+        (["batch", "paper_cylinders", "--methods", "geometric", "--seeds", "4294967296",
+          "--db", "{db}"], "field '--seeds'"),
+        (["batch", "family:cylinders?n=999999999999", "--methods", "geometric", "--db", "{db}"],
+         "family:cylinders?n=999999999999: field 'n': must be in 1 .. 10000 problems"),
+        (["batch", "family:cylinders?n=1&seed=-5", "--methods", "geometric", "--db", "{db}"],
+         "field 'seed'"),
+    ],
+)  # fmt: skip
+def test_bad_arguments_exit_2_with_one_line(argv, needle, tmp_path, capfd):
+    from hrm_opt.apps.cli import main
+
+    db = tmp_path / "b.sqlite"
+    t0 = time.perf_counter()
+    line = _one_line(capfd, main([a.replace("{db}", str(db)) for a in argv]))
+    assert time.perf_counter() - t0 < 10.0  # refused before any work
+    assert needle in line, line
+    assert not db.exists() or db.stat().st_size == 0 or "batch" not in argv
+
+
+def test_byte_order_mark_file_solves(tmp_path, capfd):
+    from hrm_opt.apps.cli import main
+
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + _CYL.encode())
+    code = main(["solve", str(path), "--method", "geometric"])
+    out, err = capfd.readouterr()
+    assert code == 0, err
+    assert "status       success" in out

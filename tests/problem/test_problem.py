@@ -91,8 +91,34 @@ def _bad(text: str, source="bad.toml"):
         ('kind = "traverse"', 'kind = "dance"', "task.kind", "unknown value"),
         ("length = 0.5", "length = 0.5\ncolour = 1", "obstacles[0].colour", "unknown field"),
         ("radius = 0.04", 'radius = "big"', "obstacles[0].radius", "must be a number"),
+        # issue 14: numbers out of physical sense refused before any arithmetic on them
+        ('name = "t"\n', 'name = "t"\n[base]\nposition = [1e308, 0, 0]\n', "base.position",
+         "within +-1000"),
+        ("center = [1.5, 0.2, 0]", "center = [1.5, 1e300, 0]", "obstacles[0].center", "+-1000"),
+        ("radius = 0.04", "radius = 1e300", "obstacles[0].radius", "must be <= 1000"),
+        ("goal = [1.9, 0.0, 0.0]", "goal = [1e200, 0.0, 0.0]", "task.goal", "+-1000"),
+        ("points = [[1.4, 0.0, 0.0]]", "points = [[2311242480243441.0, 0.0, 0.0]]",
+         "task.reference.points[0]", "within +-1000 m"),
+        ("points = [[1.4, 0.0, 0.0]]", "points = [[1.4, 0.0, 0.0], [500.0, 0.0, 0.0]]",
+         "task.reference.points[1]", "out of reach: 497.000 m"),
+        ("goal = [1.9, 0.0, 0.0]", "goal = [1.03, 0.0, 0.0]", "task.goal",
+         "is where the tip starts (2.0 mm from it"),
+        ("goal = [1.9, 0.0, 0.0]", "goal = [1.9, 0.0, 0.0]\ngoal_tolerance = 7.0",
+         "task.goal_tolerance", "must be <= 0.5"),
+        ('kind = "waypoints"\npoints = [[1.4, 0.0, 0.0]]',
+         'kind = "planner"\nseed = 4294967296', "task.reference.seed", "must be <= 4294967295"),
+        ('kind = "waypoints"\npoints = [[1.4, 0.0, 0.0]]',
+         'kind = "planner"\ntime_limit = 1e9', "task.reference.time_limit", "must be <= 86400"),
+        ('kind = "waypoints"\npoints = [[1.4, 0.0, 0.0]]',
+         'kind = "sine"\namplitude = 0.05\nwavelength = 0.5\nlength = 1e9',
+         "task.reference.length", "must be <= 100"),
+        ('name = "t"\n', 'name = "t"\n[drive]\nrho = -1\n', "drive.rho", "must be in (0, 1] m"),
+        ('name = "t"\n', 'name = "t"\n[drive]\ncable_angles_deg = ["a", "b"]\n',
+         "drive.cable_angles_deg", "at least two finite angles"),
+        ('name = "t"\n', 'name = "t"\n[limits]\nyaw_rate = 1e300\n', "limits.yaw_rate",
+         "must be <= 1000"),
     ],
-)
+)  # fmt: skip
 def test_rejections_name_file_and_field(old, new, field, needle):
     assert old in GOOD
     message = _bad(GOOD.replace(old, new))
@@ -174,3 +200,43 @@ def test_content_hash_covers_referenced_files(tmp_path):
     data[96] ^= 0x01
     mesh.write_bytes(bytes(data))
     assert load_problem(tmp_path / "b" / "blade_row.toml").content_hash != h_a
+
+
+def test_byte_order_mark_is_accepted(tmp_path):
+    f = tmp_path / "bom.toml"
+    f.write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
+    p = load_problem(f)
+    assert p.name == "t" and not p.text.startswith("\ufeff")
+    assert parse_problem("\ufeff" + GOOD, "s.toml").content_hash == p.content_hash
+
+
+def test_huge_numbers_print_no_numpy_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning (overflow) would raise here
+        for text in (
+            GOOD.replace('name = "t"\n', 'name = "t"\n[base]\nposition = [1e308, 0, 0]\n'),
+            GOOD.replace("goal = [1.9, 0.0, 0.0]", "goal = [1e308, 1e308, 0.0]"),
+            GOOD.replace("axis = [0, 0, 1]", "axis = [1e-320, 0, 0]"),
+        ):
+            with pytest.raises(BadInputError):
+                parse_problem(text, "big.toml")
+
+
+def test_a_file_that_is_not_a_mesh_is_one_line(tmp_path, capfd):
+    (tmp_path / "junk.stl").write_text("this is not a mesh\n")
+    text = GOOD.replace(
+        'type = "cylinder"\ncenter = [1.5, 0.2, 0]\naxis = [0, 0, 1]\nradius = 0.04\nlength = 0.5',
+        'type = "mesh"\nfile = "junk.stl"',
+    )
+    f = tmp_path / "m.toml"
+    f.write_text(text)
+    with pytest.raises(BadInputError) as exc:
+        load_problem(f)
+    message = str(exc.value)
+    assert "\n" not in message
+    assert message.startswith(str(f)) and "field 'obstacles[0].file'" in message
+    assert "cannot read mesh junk.stl" in message and "From file" not in message
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # the loader's own stderr output is captured

@@ -109,6 +109,27 @@ def _progress_bar(quiet: bool):
     return on_start, progress, on_others, close
 
 
+#: Families of at least this many members get a progress line while they are generated.
+PROGRESS_FROM = 200
+
+
+def _planning_progress(quiet: bool):
+    """``progress(item, done, total)`` for :func:`collect_problems`: a line on stderr while a
+    large family is generated (rewritten in place on a terminal, every 10 % otherwise)."""
+    tty = sys.stderr.isatty()
+
+    def progress(item: str, done: int, total: int) -> None:
+        if quiet or total < PROGRESS_FROM:
+            return
+        line = f"planning: {item}: {done}/{total} problems generated and checked"
+        if tty:
+            end = "\n" if done == total else ""
+            print(f"\r\033[K{line}", end=end, file=sys.stderr, flush=True)
+        elif done == total or done % max(1, total // 10) == 0:
+            print(line, file=sys.stderr, flush=True)
+
+    return progress
+
 
 def _runs(n: int) -> str:
     return f"{n} run" if n == 1 else f"{n} runs"
@@ -142,7 +163,7 @@ def _cmd_batch(args) -> int:
         workers=args.workers, dask=args.dask, timeout_s=args.timeout, retry_errors=args.retry_errors
     )
     check_store(args.db)
-    problems = collect_problems(args.problems)
+    problems = collect_problems(args.problems, _planning_progress(args.quiet))
     plan = plan_batch(problems, methods, seeds, params)
     if not plan.runs:
         pairs = ", ".join(f"{m} on {p}" for p, m in plan.inapplicable[:3])
