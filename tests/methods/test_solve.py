@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 import pytest
 
@@ -140,28 +143,106 @@ def test_other_qp_backends(cylinders, solver):
 
 SHIPPED = sorted(p.stem for p in (ROOT / "problems").glob("*.toml"))
 
+S, C, F, I = Status.SUCCESS, Status.COLLISION, Status.FAILED, Status.INFEASIBLE
+INF = math.inf
 
-# paper_cylinders and blade_scan_vertical have their own tests (test_methods, test_scan)
+#: The expected outcome of every shipped problem x method: status, the certified smallest
+#: clearance [m] (None: nothing to certify; inf: no obstacles) and a fragment of the
+#: message. Recorded with these options on the runs that tests/data/golden.json (made by
+#: scripts/golden.py) holds as well - the same statuses; clearances moved by a few um
+#: since that file was recorded. A change here is a change of behaviour: say why.
+EXPECTED = {
+    "blade_row/geometric": (S, 0.028102496759066647, "Algorithm 1: 0 node update(s)"),
+    "blade_row/inflation": (S, 0.028102496759066647, "planned among obstacles inflated by 50.0 mm"),
+    "blade_row/nlp": (S, 0.029185765715235998, "IPOPT: Solve_Succeeded"),
+    "blade_row/pipeline": (S, 0.028102496759066647, "pipeline of radius 62.5 mm is clear"),
+    "blade_row/sqp": (S, 0.029185099836033457, "SQP: converged"),
+    "blade_scan_surround/heuristic": (F, 0.01312510056949058, "2 of 25 point(s) not reached"),
+    "blade_scan_surround/nlp": (S, 0.012529703470962189, "25 scan points, certified"),
+    "blade_scan_surround/qp": (S, 0.012057637055523755, "25 scan points, certified"),
+    "blade_scan_vertical/heuristic": (S, 0.019878833244354563, "65 scan points, certified"),
+    "blade_scan_vertical/nlp": (S, 0.019943660478540154, "65 scan points, certified"),
+    "blade_scan_vertical/qp": (S, 0.019936980516569378, "65 scan points, certified"),
+    "paper_cylinders/geometric": (S, 0.008740594721118176, "Algorithm 1: 3 node update(s)"),
+    "paper_cylinders/inflation": (C, -0.016486375786984277, "link_4_0 vs obstacle 'post_a0'"),
+    "paper_cylinders/nlp": (S, 0.007483233918763066, "IPOPT: Solve_Succeeded"),
+    "paper_cylinders/pipeline": (I, None, "obstacles stay inside the pipeline (radius 73.3 mm)"),
+    "paper_cylinders/sqp": (S, 0.00863764122664487, "SQP: converged"),
+    "paper_sine/geometric": (S, INF, "Algorithm 1: 0 node update(s)"),
+    "paper_sine/inflation": (S, INF, "planned among obstacles inflated by 50.0 mm"),
+    "paper_sine/nlp": (S, INF, "IPOPT: Solve_Succeeded"),
+    "paper_sine/pipeline": (S, INF, "pipeline of radius 62.4 mm is clear"),
+    "paper_sine/sqp": (S, INF, "SQP: converged"),
+    "s_slot/geometric": (F, None, "3DSE at T_2 collides with 'wall_a_ym'"),
+    "s_slot/inflation": (C, -0.017180558583128846, "link_4_0 vs obstacle 'wall_a_ym'"),
+    "s_slot/nlp": (S, 0.0074448723752317154, "IPOPT: Solve_Succeeded"),
+    "s_slot/pipeline": (I, None, "the pipeline of radius 64.7 mm closes every passage"),
+    "s_slot/sqp": (S, 0.008625106384591776, "SQP: converged"),
+    "zigzag_plates/geometric": (S, 0.007089947946771356, "Algorithm 1: 1 node update(s)"),
+    "zigzag_plates/inflation": (C, -0.0005318745284256735, "link_8_0 vs obstacle 'plate_b_ym'"),
+    "zigzag_plates/nlp": (S, 0.007409192975442999, "IPOPT: Solve_Succeeded"),
+    "zigzag_plates/pipeline": (S, 0.001943463374026557, "pipeline of radius 53.6 mm is clear"),
+    "zigzag_plates/sqp": (S, 0.008542249636226632, "SQP: converged"),
+}  # fmt: skip
+
+#: Certified clearances must repeat to this [m] (the runs are deterministic; the margin
+#: is for other BLAS/CPU builds of the same solvers).
+CLEARANCE_TOL_M = 1e-6
+
+#: On top of each problem's own options: the outcome of the solvers, not of the machine's
+#: speed (nlp and sqp get 600 s for the whole call, not the default 30 s), and no
+#: free-volume report of the pipeline (a metric taken after the outcome; blade_row's alone
+#: takes two minutes).
+GATE_OPTIONS = {
+    "nlp": {"time_limit": 600.0},
+    "sqp": {"time_limit": 600.0},
+    "pipeline": {"volume_spacing": 0.0},
+}
+
+
+@functools.cache
+def _shipped(name: str):
+    return load_problem(ROOT / "problems" / f"{name}.toml")
+
+
+def test_the_gate_covers_every_shipped_problem_and_method():
+    """A new shipped problem or method is not certified until its outcome is written above."""
+    from hrm_opt.problem.shipped import shipped_problems
+
+    rows = shipped_problems()
+    assert sorted(p.name for p in rows) == SHIPPED
+    keys = {f"{p.name}/{m}" for p in rows for m in available_methods(p.kind)}
+    assert keys == set(EXPECTED)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name", [n for n in SHIPPED if n not in ("paper_cylinders", "blade_scan_vertical")]
-)
-def test_every_method_on_every_shipped_problem_is_certified(name):
-    """No method claims success that the certifier does not confirm, on any problem."""
-    problem = load_problem(ROOT / "problems" / f"{name}.toml")
-    traverse = problem.task.kind == "traverse"
-    for method in available_methods(problem.task.kind):
-        limit = traverse and method in ("nlp", "sqp")
-        r = solve(problem, method, options={"time_limit": 20.0} if limit else None)
-        assert r.status in set(Status), (name, method)
-        assert r.message, (name, method)
-        if r.nodes is not None:
-            assert r.certificate is not None, (name, method)
-        if r.success:
-            assert r.certificate["passed"], (name, method)
-            assert r.min_clearance_m >= 0, (name, method)
-        elif r.certificate is not None and r.status == Status.COLLISION:
-            assert r.certificate["min_clearance_m"] < 0, (name, method)
+@pytest.mark.parametrize("key", sorted(EXPECTED))
+def test_every_method_on_every_shipped_problem_is_certified(key):
+    """Every shipped problem x method ends as written in EXPECTED, with the certified
+    clearance; an internal error fails it (raised under HRM_OPT_DEBUG, and never ERROR)."""
+    name, method = key.split("/")
+    status, clearance, fragment = EXPECTED[key]
+    problem = _shipped(name)
+    options = dict(problem.method_options(method))
+    if problem.task.kind == "traverse":
+        options.update(GATE_OPTIONS.get(method, {}))
+    r = solve(problem, method, options=options)
+    assert r.status != Status.ERROR, r.message
+    assert r.status == status, r.message
+    assert fragment in r.message, r.message
+    if clearance is None:  # nothing planned, nothing certified
+        assert r.certificate is None and math.isnan(r.min_clearance_m), r.message
+        return
+    cert = r.certificate
+    assert cert is not None, r.message
+    finite = math.isfinite(r.min_clearance_m)
+    assert cert["min_clearance_m"] == (r.min_clearance_m if finite else None)  # JSON: inf -> null
+    assert r.min_clearance_m == pytest.approx(clearance, abs=CLEARANCE_TOL_M)
+    assert cert["passed"] == (status == Status.SUCCESS), cert
+    if status == Status.SUCCESS:
+        assert r.success and r.min_clearance_m >= 0
+    elif status == Status.COLLISION:
+        assert r.min_clearance_m < 0
 
 
 # ---------------------------------------------------------------- internal errors
