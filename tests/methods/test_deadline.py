@@ -176,3 +176,37 @@ def test_certification_is_inside_the_limit(cylinders, warm, questions, phase):
     assert r.message.startswith(f"time limit of 1e+09 s reached while {phase}")
     assert r.nodes is not None  # the path is kept, marked failed
     assert (r.certificate is not None) == (questions == 1)
+
+
+#: The goal inside a closed box: OMPL never finds a path and plans for its whole time.
+ENCLOSED = """
+name = "enclosed"
+[robot]
+urdf = "models/urdf/hrm18.urdf"
+{walls}
+[task]
+kind = "traverse"
+goal = [1.8, 0.0, 0.0]
+[task.reference]
+kind = "planner"
+time_limit = 20.0
+"""
+
+
+def test_ompl_gets_only_the_remaining_time():
+    from hrm_opt.problem.problem import parse_problem
+
+    walls = ""
+    for axis in range(3):
+        for side in (-1, 1):
+            center, size = [1.8, 0.0, 0.0], [0.3, 0.3, 0.3]
+            center[axis] += side * 0.15
+            size[axis] = 0.02
+            walls += (f'[[obstacles]]\ntype = "box"\nname = "wall_{axis}{side:+d}"\n'
+                      f"center = {center}\nsize = {size}\n")  # fmt: skip
+    problem = parse_problem(ENCLOSED.format(walls=walls), "enclosed.toml", base_dir=ROOT)
+    with time_budget(0.2), pytest.raises(TimeLimitReached) as info:
+        reference_curve(problem)
+    assert info.value.phase == "planning the reference (OMPL, seed 0)"
+    # not a timing test: without the cap OMPL plans its 20 s per attempt, 100 times this
+    assert info.value.elapsed_s < 10.0
