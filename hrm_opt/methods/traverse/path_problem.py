@@ -1394,10 +1394,14 @@ def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_
             return _solve_path_problem(problem, opts, seed, get_solver, label, solver_stats,
                                        known)  # fmt: skip
     except TimeLimitReached as exc:
+        t0 = known.pop("solve_t0", None)  # the solver had started: its time so far
+        if t0 is not None:
+            known["solve_s"] = time.perf_counter() - t0
         return PathPlan(
             None,
             Status.FAILED,
             f"{label}: {exc}",
+            solve_time_s=known.get("solve_s", 0.0),
             timings=known,
             stats={"time_limit_s": exc.limit_s, "time_limit_phase": exc.phase},
         )
@@ -1416,7 +1420,7 @@ def _solve_path_problem(problem, opts, seed, get_solver, label, solver_stats, kn
     solver, built = get_solver(problem, initial, opts)
     timings["build_s"] = solver.build_time_s if built else 0.0
     known.update(timings)
-    t0 = time.perf_counter()
+    t0 = known["solve_t0"] = time.perf_counter()
     solver.po.slot_overflow = False
     out = solver.solve(solver.po.x_from_path(initial), initial, opts)
     rebuild = 0.0
