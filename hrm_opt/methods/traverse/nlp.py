@@ -59,8 +59,8 @@ class NlpOptions(PathOptOptions):
         metres for clearances). Default 1e-6; range (0, 0.01].
     jit : bool
         Compile the NLP's functions to machine code with the system C compiler (CasADi
-        JIT): slower to build, much faster to solve. Falls back to the interpreter when
-        no compiler works. Default False.
+        JIT): slower to build, much faster to solve; compiled once per process. Falls
+        back to the interpreter when no compiler works. Default False.
     hessian : str
         IPOPT's ``hessian_approximation``: ``"exact"`` (default, the Lagrangian Hessian
         of the problem's functions) or ``"limited-memory"`` (L-BFGS); one of: exact,
