@@ -422,7 +422,8 @@ def test_table_iii_small():
         assert set(row) == keys
         assert 0.0 <= row["success_rate"] <= 1.0
         assert 0 < row["iterations_median"] <= row["iterations_p95"] <= 500
-        assert 0 < row["time_median_ms"] <= row["time_p95_ms"] < 100
+        # times are measured, not judged here (speed lives in `hrm-opt bench`): ordered only
+        assert 0 < row["time_median_ms"] <= row["time_p95_ms"]
     assert [r["limit_deg"] for r in rows] == [60] * 5 + [40] * 5 + [20] * 5
     for k in range(3):
         block = rows[5 * k : 5 * k + 5]
