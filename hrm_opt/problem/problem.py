@@ -673,13 +673,10 @@ def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
         raise BadInputError(str(exc), source=sf.source, field="task.scan") from None
     if robot.has_platform:
         raise tf.error("kind", "scan problems need a fixed-base model (e.g. hrm16.urdf)")
-    raw = tf.raw("initial", None)
-    if raw is None:
+    if tf.raw("initial", None) is None:
         initial = np.zeros(robot.nq)
     else:
-        initial = np.asarray(raw, dtype=float) if isinstance(raw, list) else np.array([])
-        if initial.shape != (robot.nq,) or not np.all(np.isfinite(initial)):
-            raise tf.error("initial", f"must be a list of {robot.nq} joint angles [rad]")
+        initial = tf.vector("initial", robot.nq, limit=2 * math.pi)
     lam_c = tf.number("lambda_confined", 0.5, positive=True, hi=1.0)
     lam_w = tf.number("lambda_work", 1.0, positive=True, hi=1.0)
     n_conf = tf.integer("confined_joints", -1, lo=-1, hi=10_000)

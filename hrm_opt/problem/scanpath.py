@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hrm_opt.constants import MAX_COORDINATE
 from hrm_opt.exceptions import BadInputError
 
 __all__ = [
@@ -177,6 +178,7 @@ def _is_number(x) -> bool:
 
 
 def _positive(name: str, value) -> float:
+    """A positive length, at most :data:`~hrm_opt.constants.MAX_COORDINATE` [m]."""
     if not _is_number(value):
         raise _bad(name, f"must be a number, got {value!r}")
     value = float(value)
@@ -184,6 +186,8 @@ def _positive(name: str, value) -> float:
         raise _bad(name, f"must be finite, got {value!r}")
     if value <= 0:
         raise _bad(name, f"must be positive, got {value!r}")
+    if value > MAX_COORDINATE:
+        raise _bad(name, f"must be at most {MAX_COORDINATE:g} m, got {value!r}")
     return value
 
 
@@ -192,6 +196,8 @@ def _count(name: str, value, lo: int) -> int:
         raise _bad(name, f"must be an integer, got {value!r}")
     if value < lo:
         raise _bad(name, f"must be >= {lo}, got {value!r}")
+    if value > _MAX_GRID:
+        raise _bad(name, f"must be at most {_MAX_GRID}, got {value!r}")
     return int(value)
 
 
@@ -202,6 +208,8 @@ def _vec3(name: str, value, *, unit: bool = False) -> np.ndarray:
     arr = np.array(seq, dtype=float)
     if not np.all(np.isfinite(arr)):
         raise _bad(name, f"must be finite, got {value!r}")
+    if np.abs(arr).max() > MAX_COORDINATE:
+        raise _bad(name, f"each value must be within +-{MAX_COORDINATE:g}, got {value!r}")
     if unit:
         norm = float(np.linalg.norm(arr))
         if norm < 1e-12:
@@ -557,8 +565,15 @@ def vertical_scan(
     e_v /= np.linalg.norm(e_v)
     e_h = np.cross(d, e_v)
 
-    n_cols = int(math.floor(width / row_spacing + 1e-9)) + 1
-    n_rows = int(math.floor(height / point_spacing + 1e-9)) + 1
+    cols, rows = width / row_spacing, height / point_spacing  # inf for a spacing of 1e-320
+    if (cols + 1) * (rows + 1) > 2 * _MAX_GRID:
+        raise _bad(
+            "point_spacing",
+            f"the grid has about {cols + 1:.3g} x {rows + 1:.3g} points, more than {_MAX_GRID}: "
+            "increase row_spacing or point_spacing",
+        )
+    n_cols = int(math.floor(cols + 1e-9)) + 1
+    n_rows = int(math.floor(rows + 1e-9)) + 1
     if n_cols * n_rows > _MAX_GRID:
         raise _bad(
             "point_spacing",
