@@ -246,7 +246,8 @@ def fillet_polyline(points, radius: float, spacing: float, heading=None) -> np.n
             a, b = (np.round(P[j], 3).tolist(), np.round(P[j + 1], 3).tolist())
             raise BadInputError(
                 f"the corners at {a} and {b} are {seg_len[j]:.3f} m apart, too close for "
-                f"their fillets of radius {radius:.3f} m (the bend limit)",
+                f"their fillets of radius {radius:.3f} m (the bend limit), which need "
+                f"{used_start[j] + used_end[j]:.3f} m",
                 field="points",
             )
     out = [P[:1]]
@@ -263,6 +264,20 @@ def fillet_polyline(points, radius: float, spacing: float, heading=None) -> np.n
     curve = np.vstack(out)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(curve, axis=0), axis=1) > 1e-12])
     return curve[keep]
+
+
+def _summarise(reasons: list[str], last: int = 3) -> str:
+    """The last ``last`` distinct failure reasons of ``"seed <s>: <reason>"`` lines, each
+    with the seeds that gave it (``"seeds 0, 1, 2: <reason>"``)."""
+    seeds: dict[str, list[str]] = {}
+    for line in reasons:
+        head, _, reason = line.partition(": ")
+        seeds.setdefault(reason, []).append(head.removeprefix("seed "))
+    parts = [
+        f"seed{'s' if len(s) > 1 else ''} {', '.join(s)}: {reason}"
+        for reason, s in list(seeds.items())[-last:]
+    ]
+    return "; ".join(parts)
 
 
 def _entry_tangent(d, h, radius: float) -> float:
@@ -493,7 +508,7 @@ def plan_reference(problem, options: PlannerOptions | None = None) -> ReferenceP
         np.zeros((0, 3)),
         np.zeros((0, 3)),
         "failed",
-        "no valid reference: " + "; ".join(reasons[-3:]),
+        "no valid reference: " + _summarise(reasons),
         time.perf_counter() - t0,
         {"attempts": opts.attempts},
     )
