@@ -17,6 +17,7 @@ __all__ = [
     "PLANNERS",
     "MAX_COORDINATE",
     "MAX_LINK_SIZE",
+    "MIN_LINK_SIZE",
 ]
 
 #: Broad-phase reach [m]: an obstacle gets 3DSE clearance rows (or is tested) for a corner
@@ -59,3 +60,6 @@ MAX_COORDINATE = 1000.0
 #: Largest link length ``L_D`` or link radius ``d_w`` the geometry accepts [m]: the arms
 #: this toolbox plans for have links of centimetres to decimetres.
 MAX_LINK_SIZE = 10.0
+
+#: Smallest non-zero link length or radius the geometry accepts [m] (0.1 mm).
+MIN_LINK_SIZE = 1e-4

@@ -186,8 +186,6 @@ def test_the_check_is_interval_membership(x, lo, width, lo_open, hi_open):
         le=None if hi_open else hi,
     )
     inside = (
-        math.isfinite(x)
-        and (x > lo if lo_open else x >= lo)
-        and (x < hi if hi_open else x <= hi)
+        math.isfinite(x) and (x > lo if lo_open else x >= lo) and (x < hi if hi_open else x <= hi)
     )
     assert (r.problem(x) is None) == inside

@@ -109,7 +109,7 @@ from typing import Any
 import numpy as np
 
 from hrm_opt._linalg import cross3
-from hrm_opt.constants import MAX_LINK_SIZE
+from hrm_opt.constants import MAX_LINK_SIZE, MIN_LINK_SIZE
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.corner_plane import _Corner2D, _sample_pieces, _seg_dist
 
@@ -155,17 +155,18 @@ def _check_alpha(alpha: float, name: str = "alpha") -> float:
 
 
 def _check_positive(value: float, name: str, allow_zero: bool = False) -> float:
-    """A link length or radius: finite, positive (or zero) and at most
-    :data:`~hrm_opt.constants.MAX_LINK_SIZE` [m]."""
+    """A link length or radius [m]: finite, in :data:`~hrm_opt.constants.MIN_LINK_SIZE` ..
+    :data:`~hrm_opt.constants.MAX_LINK_SIZE` (or zero, with ``allow_zero``)."""
     try:
         v = float(value)
     except (TypeError, ValueError):
         raise BadInputError(f"must be a number, got {value!r}", field=name) from None
-    ok = math.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0) and v <= MAX_LINK_SIZE
+    ok = (allow_zero and v == 0.0) or (math.isfinite(v) and MIN_LINK_SIZE <= v <= MAX_LINK_SIZE)
     if not ok:
-        kind = "non-negative" if allow_zero else "positive"
+        zero = "0 or " if allow_zero else ""
         raise BadInputError(
-            f"must be a {kind} length of at most {MAX_LINK_SIZE:g} m, got {value!r}", field=name
+            f"must be a length of {zero}{MIN_LINK_SIZE:g} .. {MAX_LINK_SIZE:g} m, got {value!r}",
+            field=name,
         )
     return v
 

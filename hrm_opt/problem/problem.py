@@ -19,7 +19,13 @@ from typing import Any
 
 import numpy as np
 
-from hrm_opt.constants import CONFINED_REACH, GOAL_TOLERANCE, MAX_COORDINATE, PLANNERS
+from hrm_opt.constants import (
+    CONFINED_REACH,
+    GOAL_TOLERANCE,
+    MAX_COORDINATE,
+    MIN_LINK_SIZE,
+    PLANNERS,
+)
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Sphere
 from hrm_opt.geometry.scene import Scene
@@ -562,7 +568,7 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
     urdf = _resolve(urdf_text, base_dir, "urdf")
     if not urdf.is_file():
         raise rf.error("urdf", f"URDF file not found: {urdf_text}")
-    link_radius = rf.number("link_radius", None, positive=True, hi=1.0)
+    link_radius = rf.number("link_radius", None, positive=True, lo=MIN_LINK_SIZE, hi=1.0)
     max_bend = rf.raw("max_bend_deg", None)
     rf.check_unknown()
 

@@ -352,14 +352,13 @@ def test_planning_a_large_family_shows_progress(capsys):
 
     progress = _planning_progress(quiet=False)
     for done in range(1, 11):
-        progress("family:cylinders?n=10", done, 10)  # small: no line
+        progress("generating family:cylinders?n=10", done, 10)  # small: no line
     total = PROGRESS_FROM * 5
     for done in range(1, total + 1):
-        progress("family:plates?n=1000", done, total)
+        progress("generating family:plates?n=1000", done, total)
     err = capsys.readouterr().err.splitlines()
-    assert len(err) == 10 and err[-1] == (
-        f"planning: family:plates?n=1000: {total}/{total} problems generated and checked"
-    )
+    assert len(err) == 10
+    assert err[-1] == f"planning: generating family:plates?n=1000: {total}/{total} problems"
     quiet = _planning_progress(quiet=True)
-    quiet("family:plates?n=1000", total, total)
+    quiet("checking the problems", total, total)
     assert capsys.readouterr().err == ""

@@ -249,7 +249,7 @@ def test_bad_problem_files_exit_2_with_one_line(case, tmp_path, capfd, monkeypat
           "99999999999999999999999"], "argument --seed: must be in 0 .. 4294967295"),
         (["solve", "paper_cylinders", "--method", "geometric", "--seed", "-1"], "--seed"),
         (["envelope", "--alpha-deg", "30", "--link-length", "0.1285", "--link-radius", "1e300"],
-         "field '--link-radius': must be a positive length of at most 10 m"),
+         "field '--link-radius': must be a length of 0.0001 .. 10 m"),
         (["envelope", "--alpha-deg", "30", "--link-length", "1e300", "--link-radius", "0.05"],
          "field '--link-length'"),
         (["batch", "paper_cylinders", "--methods", "inflation", "--param",

@@ -18,8 +18,8 @@ from hrm_opt.problem.shipped import shipped_problem_path
 from hrm_opt.ranges import SEED_MAX
 from hrm_opt.result import Status
 
-CYLINDERS = shipped_problem_path("paper_cylinders").read_text().replace(
-    "models/urdf/hrm18.urdf", "hrm18"
+CYLINDERS = (
+    shipped_problem_path("paper_cylinders").read_text().replace("models/urdf/hrm18.urdf", "hrm18")
 )
 SOURCE = "problems/x.toml"
 

@@ -114,14 +114,15 @@ PROGRESS_FROM = 200
 
 
 def _planning_progress(quiet: bool):
-    """``progress(item, done, total)`` for :func:`collect_problems`: a line on stderr while a
-    large family is generated (rewritten in place on a terminal, every 10 % otherwise)."""
+    """``progress(what, done, total)`` for :func:`collect_problems` and :func:`plan_batch`:
+    a line on stderr while a large family is generated and while many problems are checked
+    (rewritten in place on a terminal, every 10 % otherwise)."""
     tty = sys.stderr.isatty()
 
-    def progress(item: str, done: int, total: int) -> None:
+    def progress(what: str, done: int, total: int) -> None:
         if quiet or total < PROGRESS_FROM:
             return
-        line = f"planning: {item}: {done}/{total} problems generated and checked"
+        line = f"planning: {what}: {done}/{total} problems"
         if tty:
             end = "\n" if done == total else ""
             print(f"\r\033[K{line}", end=end, file=sys.stderr, flush=True)
@@ -163,8 +164,9 @@ def _cmd_batch(args) -> int:
         workers=args.workers, dask=args.dask, timeout_s=args.timeout, retry_errors=args.retry_errors
     )
     check_store(args.db)
-    problems = collect_problems(args.problems, _planning_progress(args.quiet))
-    plan = plan_batch(problems, methods, seeds, params)
+    show = _planning_progress(args.quiet)
+    problems = collect_problems(args.problems, show)
+    plan = plan_batch(problems, methods, seeds, params, progress=show)
     if not plan.runs:
         pairs = ", ".join(f"{m} on {p}" for p, m in plan.inapplicable[:3])
         raise BadInputError(

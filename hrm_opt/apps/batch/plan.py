@@ -283,8 +283,8 @@ def collect_problems(
     ----------
     items : sequence of str
     progress : callable, optional
-        ``progress(item, done, total)`` after each member of a family is parsed (a family
-        of thousands takes minutes; the command line shows it).
+        ``progress("generating <item>", done, total)`` after each member of a family is
+        parsed (a family of thousands takes minutes; the command line shows it).
 
     Raises
     ------
@@ -302,7 +302,7 @@ def collect_problems(
 
             def step(done: int, total: int, item=item) -> None:
                 if progress is not None:
-                    progress(item, done, total)
+                    progress(f"generating {item}", done, total)
 
             out.extend(BatchProblem(p) for p in family_problems(specs[item], step))
             continue
@@ -377,8 +377,13 @@ def plan_batch(
     methods: Sequence[str],
     seeds: Sequence[int] | None = None,
     params: Sequence[Param] = (),
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> BatchPlan:
     """The cross product of problems, methods, option values and seeds.
+
+    Every problem is checked as :func:`hrm_opt.methods.preflight.preflight` checks it
+    before a solve (its method tables, seed and start), so a batch refuses bad input
+    before its first run.
 
     Parameters
     ----------
@@ -389,6 +394,8 @@ def plan_batch(
         Default: each problem's own seed (that of its reference).
     params : sequence of Param
         Options swept for every method (``method=None``) or one method.
+    progress : callable, optional
+        ``progress("checking the problems", done, total)`` after each problem.
 
     Returns
     -------
@@ -398,7 +405,8 @@ def plan_batch(
     ------
     BadInputError
         Unknown methods, a parameter for a method not in ``methods``, the same option
-        set for every method and for one, or options a method does not take.
+        set for every method and for one, options a method does not take, or a problem
+        that :func:`hrm_opt.methods.preflight.preflight` would refuse.
     """
     from hrm_opt.methods import available_methods
 
@@ -423,10 +431,12 @@ def plan_batch(
             )
     plan = BatchPlan()
     seen: set[str] = set()
-    for bp in problems:
+    for i, bp in enumerate(problems):
         prob = bp.problem
         kind = prob.task.kind
         _check_problem(bp, [m for m in methods if m in available_methods(kind)])
+        if progress is not None:
+            progress("checking the problems", i + 1, len(problems))
         for m in methods:
             if m not in available_methods(kind):
                 plan.inapplicable.append((prob.name, m))
