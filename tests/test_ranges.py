@@ -27,6 +27,7 @@ def _options_classes() -> list[type]:
     from hrm_opt.methods.scan.serpentine import SerpentineOptions
     from hrm_opt.methods.traverse.path_problem import PathOptOptions
     from hrm_opt.robot.cable import CableDrive
+    from hrm_opt.robot.urdf import HRMSpec
     from hrm_opt.timing.parametrize import TimingOptions
 
     found = {m.options for m in registered_methods() if not m.module.startswith("tests.")}
@@ -38,6 +39,7 @@ def _options_classes() -> list[type]:
         SerpentineOptions,
         PathOptOptions,
         CableDrive,
+        HRMSpec,
         TimingOptions,
     }
     return sorted(found, key=lambda c: c.__name__)

@@ -121,8 +121,9 @@ def _cmd_model_generate(args) -> int:
             joint_limit_deg=args.joint_limit_deg,
             platform=PlatformSpec() if args.platform else None,
         )
-    except ValueError as exc:
-        raise BadInputError(str(exc), field="model generate") from None
+    except BadInputError as exc:  # name the option the user typed
+        option = {"n_joints": "--joints"}.get(exc.field, f"--{(exc.field or '').replace('_', '-')}")
+        raise BadInputError(exc.reason, field=option) from None
     text = hrm_urdf(spec)
     if args.output == "-":
         sys.stdout.write(text)

@@ -24,7 +24,8 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from hrm_opt._files import atomic_write_text
-from hrm_opt.exceptions import BadInputError
+from hrm_opt.constants import MAX_LINK_SIZE, MIN_LINK_SIZE
+from hrm_opt.ranges import check_ranges, option
 
 __all__ = [
     "HRMSpec",
@@ -75,46 +76,38 @@ class HRMSpec:
     name : str
         Robot name written into the URDF.
     n_joints : int
-        Number of universal joints ``N`` (2 DOF each). Default 8 (the paper's prototype).
+        Number of universal joints ``N`` (2 DOF each). Default 8 (the paper's prototype);
+        range [1, 200].
     link_length : float
-        Distance ``L_D`` between consecutive joint centres, [m]. Default 0.1285.
+        Distance ``L_D`` between consecutive joint centres, [m]. Default 0.1285; range
+        [0.0001, 10] m.
     link_radius : float
-        Link radius ``d_w``, [m]. Default 0.05 (the arm is 100 mm in diameter).
+        Link radius ``d_w``, [m]. Default 0.05 (the arm is 100 mm in diameter); range
+        [0.0001, 10] m.
     joint_limit_deg : float
-        Symmetric limit of every revolute axis, [deg]. Default 60.
+        Symmetric limit of every revolute axis, [deg]. Default 60; range (0, 90) deg.
     joint_velocity : float
-        Velocity limit of every revolute axis, [rad/s]. Default 1.0.
+        Velocity limit of every revolute axis, [rad/s]. Default 1.0; range (0, 1000] rad/s.
     joint_effort : float
-        Effort limit of every revolute axis, [N m]. Default 10.
+        Effort limit of every revolute axis, [N m]. Default 10; range (0, 1e+06] N m.
     link_mass : float
-        Mass of one link, [kg]. Default 0.6.
+        Mass of one link, [kg]. Default 0.6; range (0, 10000] kg.
     platform : PlatformSpec or None
         The mobile platform; ``None`` for a fixed-base arm.
     """
 
-    name: str = "hrm16"
-    n_joints: int = 8
-    link_length: float = 0.1285
-    link_radius: float = 0.05
-    joint_limit_deg: float = 60.0
-    joint_velocity: float = 1.0
-    joint_effort: float = 10.0
-    link_mass: float = 0.6
+    name: str = option("hrm16")
+    n_joints: int = option(8, ge=1, le=200)
+    link_length: float = option(0.1285, ge=MIN_LINK_SIZE, le=MAX_LINK_SIZE, unit="m")
+    link_radius: float = option(0.05, ge=MIN_LINK_SIZE, le=MAX_LINK_SIZE, unit="m")
+    joint_limit_deg: float = option(60.0, gt=0.0, lt=90.0, unit="deg")
+    joint_velocity: float = option(1.0, gt=0.0, le=1000.0, unit="rad/s")
+    joint_effort: float = option(10.0, gt=0.0, le=1e6, unit="N m")
+    link_mass: float = option(0.6, gt=0.0, le=1e4, unit="kg")
     platform: PlatformSpec | None = field(default=None)
 
     def __post_init__(self) -> None:
-        if int(self.n_joints) != self.n_joints or self.n_joints < 1:
-            raise BadInputError(
-                f"must be a positive integer, got {self.n_joints!r}", field="n_joints"
-            )
-        for name in ("link_length", "link_radius", "joint_limit_deg", "joint_velocity"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise BadInputError(f"must be a positive finite number, got {value!r}", field=name)
-        if self.joint_limit_deg >= 90.0:
-            raise BadInputError(
-                "must be below 90 deg for a universal joint", field="joint_limit_deg"
-            )
+        check_ranges(self)
 
 
 def _f(x: float) -> str:

@@ -260,6 +260,9 @@ def test_bad_problem_files_exit_2_with_one_line(case, tmp_path, capfd, monkeypat
          "family:cylinders?n=999999999999: field 'n': must be in 1 .. 10000 problems"),
         (["batch", "family:cylinders?n=1&seed=-5", "--methods", "geometric", "--db", "{db}"],
          "field 'seed'"),
+        (["model", "generate", "--link-radius", "1e300"],
+         "field '--link-radius': must be in [0.0001, 10] m"),  # was an OverflowError
+        (["model", "generate", "--joints", "100000000"], "field '--joints': must be in [1, 200]"),
     ],
 )  # fmt: skip
 def test_bad_arguments_exit_2_with_one_line(argv, needle, tmp_path, capfd):
