@@ -4,6 +4,7 @@ caller's current environment and folder, and nothing outlives the server."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import time
 
@@ -70,16 +71,21 @@ def test_nothing_outlives_the_server(monkeypatch):
     assert os.path.isdir(folder)
     os.kill(w.pid, 0)  # running
     server.close()  # as when the batch process ends: the server's stdin closes
-    for _ in range(100):
-        try:
-            os.kill(w.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.05)
-    else:
-        os.kill(w.pid, signal.SIGKILL)
-        pytest.fail("the run outlived its fork server")
+    assert_gone(w.pid)
     assert not os.path.exists(folder)
+
+
+def assert_gone(pid: int, within_s: float = 10.0) -> None:
+    """The process ``pid`` ends within ``within_s`` (else it is killed and the test fails)."""
+    t_end = time.monotonic() + within_s
+    while time.monotonic() < t_end:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.05)
+    os.kill(pid, signal.SIGKILL)
+    pytest.fail(f"the run (pid {pid}) outlived its fork server")
 
 
 def test_a_dead_server_is_a_lost_run_then_a_new_server(monkeypatch):
@@ -87,8 +93,10 @@ def test_a_dead_server_is_a_lost_run_then_a_new_server(monkeypatch):
     try:
         monkeypatch.setenv(executors.FAULT_ENV, "sleep:geometric")
         w = server.start(spec())
-        server._proc.kill()
+        server._proc.kill()  # at once: the child may not have armed its death signal yet
         assert w.event.wait(30) and w.status is None and "died" in w.error
+        assert_gone(w.pid)
+        shutil.rmtree(os.path.dirname(w.log), ignore_errors=True)  # a killed server's folder
         monkeypatch.delenv(executors.FAULT_ENV)
         w = server.start(spec())  # a new server starts
         assert w.event.wait(60) and os.WEXITSTATUS(w.status) == 0

@@ -72,10 +72,15 @@ def _preload() -> None:
             pass
 
 
-def _child(request: dict, reply_fd: int) -> None:
+def _child(request: dict, reply_fd: int, server_pid: int) -> None:
     """In the forked child: become the run's process, solve, write the result; never returns."""
     code = 1
     try:
+        from hrm_opt.apps.batch.executors import _die_with_parent, run_payload
+
+        _die_with_parent()
+        if os.getppid() != server_pid:  # the server died before the line above: so do we
+            os._exit(1)
         os.close(reply_fd)  # only the server answers the batch
         os.setsid()
         signal.signal(signal.SIGCHLD, signal.SIG_DFL)
@@ -91,9 +96,6 @@ def _child(request: dict, reply_fd: int) -> None:
         os.close(null)
         sys.stdout = os.fdopen(1, "w", buffering=1)
         sys.stderr = os.fdopen(2, "w", buffering=1)
-        from hrm_opt.apps.batch.executors import _die_with_parent, run_payload
-
-        _die_with_parent()
         text = run_payload(request["spec"])
         tmp = request["result"] + ".part"
         with open(tmp, "w") as fh:
@@ -132,6 +134,7 @@ def server_main() -> int:
 
 def _serve(out, folder: str) -> None:
     children: dict[int, object] = {}  # pid -> request id
+    server_pid = os.getpid()
     stdin = sys.stdin.buffer
     buf = b""
     out.write(json.dumps({"ready": True}) + "\n")
@@ -172,7 +175,7 @@ def _serve(out, folder: str) -> None:
                 out.write(json.dumps({"id": request["id"], "error": str(exc)}) + "\n")
                 continue
             if pid == 0:
-                _child(request, out.fileno())  # never returns
+                _child(request, out.fileno(), server_pid)  # never returns
             children[pid] = request["id"]
             reply = {"id": request["id"], "pid": pid, "log": request["log"]}
             out.write(json.dumps({**reply, "result": request["result"]}) + "\n")
