@@ -8,6 +8,7 @@ given number of questions, so the phase that sees it is always the same."""
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 
@@ -210,3 +211,17 @@ def test_ompl_gets_only_the_remaining_time():
     assert info.value.phase == "planning the reference (OMPL, seed 0)"
     # not a timing test: without the cap OMPL plans its 20 s per attempt, 100 times this
     assert info.value.elapsed_s < 10.0
+
+
+def test_a_run_stopped_while_building_reports_the_build_time(cylinders, monkeypatch):
+    import hrm_opt.methods.traverse.sqp as sqp_module
+
+    def slow_build(problem, initial, options):  # a build the time limit stops
+        time.sleep(0.05)
+        raise TimeLimitReached("building the test's functions", 30.0, 30.0)
+
+    monkeypatch.setattr(sqp_module, "get_solver", slow_build)
+    r = solve(cylinders, "sqp", options={"warm_start": "reference"})
+    assert r.status == Status.FAILED
+    assert r.stats["time_limit_phase"] == "building the test's functions"
+    assert r.timings["build_s"] >= 0.05  # the time went into the build, and says so

@@ -1397,6 +1397,9 @@ def solve_path_problem(problem, opts, seed: int, get_solver, label: str, solver_
         t0 = known.pop("solve_t0", None)  # the solver had started: its time so far
         if t0 is not None:
             known["solve_s"] = time.perf_counter() - t0
+        t0 = known.pop("build_t0", None)  # stopped while loading or building
+        if t0 is not None:
+            known["build_s"] = time.perf_counter() - t0
         return PathPlan(
             None,
             Status.FAILED,
@@ -1417,7 +1420,9 @@ def _solve_path_problem(problem, opts, seed, get_solver, label, solver_stats, kn
     timings = {k: v for k, v in timings.items() if isinstance(v, int | float)}
     known.update(timings)
     current_deadline().check(f"computing the {warm} warm start")
+    known["build_t0"] = time.perf_counter()  # a build stopped by the time limit is timed too
     solver, built = get_solver(problem, initial, opts)
+    known.pop("build_t0")
     timings["build_s"] = solver.build_time_s if built else 0.0
     known.update(timings)
     t0 = known["solve_t0"] = time.perf_counter()
