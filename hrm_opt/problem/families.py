@@ -1,8 +1,8 @@
 """Seeded families of generated confined-space problems.
 
-Two families, each a layout the arm has to thread with gaps only a little wider than
+Three families, each a layout the arm has to thread with gaps only a little wider than
 its diameter ``D = 2 d_w`` (the link radius of the robot, 50 mm for the default
-``hrm18`` model):
+``hrm18`` model and for ``hrm16``):
 
 ``cylinders``
     Rows of vertical posts (radius 40 mm) across the way to the goal. Each row is
@@ -12,10 +12,24 @@ its diameter ``D = 2 d_w`` (the link radius of the robot, 50 mm for the default
 ``plates``
     Thin plates across the way, each with one vertical slot ``gap * D`` wide (and
     ``3 D`` high) at a random lateral and vertical offset.
+``rows``
+    Reach problems (``kind = "reach"``) for the fixed-base ``hrm16``: ``rows`` rows of
+    vertical posts (radius 30 mm, 1 m tall) across the arm's way, every gap of a row
+    ``gap * D`` wide surface to surface (one factor per row, drawn from the range), each
+    row shifted laterally at random and the first with a post in front of the straight
+    arm, so the zero start collides. The ``targets`` tip targets lie behind the last row
+    and are reachable by construction: each is the tip of a configuration sampled link
+    by link in the bend cone whose links keep at least ``margin + 2 mm`` from every post
+    by a conservative bound (the distance of the link's axis to the post's axis, minus
+    both radii); :func:`rows_member` returns those witnesses with the problem text
+    (``tests/problem/test_families.py`` checks them with the independent certifier).
 
 A family is named by a spec string, as the batch runner takes it:
 ``"cylinders?n=50&gap=1.1..1.6&seed=0"`` — ``n`` problems, gap factors drawn
-uniformly from the range (or one value ``gap=1.3``), base seed ``seed``. Problem ``i``
+uniformly from the range (or one value ``gap=1.3``), base seed ``seed``; the ``rows``
+family also takes ``rows`` (an integer or a range ``2..4``, drawn per member; default 3,
+at most 4) and ``targets`` (per member, default 50, at most 1000), e.g.
+``"rows?n=5&rows=2..4&gap=1.2..1.6&targets=50&seed=0"``. Problem ``i``
 of a family is generated from ``seed + i`` alone, so families are reproducible and
 their members independent of ``n``.
 
@@ -36,6 +50,7 @@ import numpy as np
 from hrm_opt.constants import GOAL_TOLERANCE
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.problem.problem import Problem, parse_problem
+from hrm_opt.problem.shipped import shipped_urdf_path
 from hrm_opt.ranges import SEED_MAX
 
 __all__ = [
@@ -44,11 +59,13 @@ __all__ = [
     "family_problems",
     "cylinders_toml",
     "plates_toml",
+    "rows_member",
+    "RowsMember",
     "FAMILIES",
     "MAX_FAMILY_SIZE",
 ]
 
-FAMILIES = ("cylinders", "plates")
+FAMILIES = ("cylinders", "plates", "rows")
 
 #: Largest family ``n``: each member is a parsed problem held in memory (about 10 ms and
 #: 100 kB each), so 10 000 members take a couple of minutes and a gigabyte to plan.
@@ -60,6 +77,23 @@ MAX_GAP = 5.0
 #: arm diameter of the default model (2 x 50 mm link radius), metres
 ARM_DIAMETER = 0.10
 POST_RADIUS = 0.04
+
+#: ``rows`` family: most rows of posts (the arm, 1.03 m long, reaches behind four rows)
+MAX_ROWS = 4
+#: ``rows`` family: most targets per member
+MAX_TARGETS = 1000
+#: ``rows`` family: post radius [m], post length [m], first row and row pitch along x [m]
+ROWS_POST_RADIUS = 0.03
+ROWS_POST_LENGTH = 1.0
+ROWS_FIRST_X = 0.28
+ROWS_PITCH = 0.16
+#: ``rows`` family: the reach task's tip tolerance and clearance margin [m]
+ROWS_TOLERANCE = 1e-3
+ROWS_MARGIN = 5e-3
+#: ``rows`` family: extra clearance [m] every witness keeps beyond the margin (bound)
+ROWS_SLACK = 2e-3
+#: ``rows`` family: narrowest gap factor (the arm's diameter, twice margin and slack, 4 %)
+ROWS_MIN_GAP = 1.18
 
 
 @dataclass(frozen=True)
@@ -78,12 +112,19 @@ class FamilySpec:
     seed : int
         Base seed; member ``i`` uses ``seed + i``. Default 0; range ``0 .. 2**32 - n``
         (every member's seed is a 32-bit seed).
+    rows : tuple of int
+        ``rows`` family only: ``(low, high)`` number of rows of posts, drawn per member.
+        Default (3, 3); ``1 <= low <= high <= 4``.
+    targets : int
+        ``rows`` family only: tip targets per member. Default 50; range [1, 1000].
     """
 
     kind: str
     n: int = 50
     gap: tuple[float, float] = (1.1, 1.6)
     seed: int = 0
+    rows: tuple[int, int] = (3, 3)
+    targets: int = 50
 
     def __post_init__(self) -> None:
         if self.kind not in FAMILIES:
@@ -108,12 +149,34 @@ class FamilySpec:
             raise BadInputError(
                 f"need 0 < low <= high <= {MAX_GAP:g} arm diameters, got {self.gap!r}", field="gap"
             )
+        if self.kind == "rows" and lo < ROWS_MIN_GAP:
+            raise BadInputError(
+                f"rows: need low >= {ROWS_MIN_GAP:g} arm diameters (the arm passes a gap with "
+                f"{ROWS_MARGIN * 1000:g} mm margin on both sides), got {self.gap!r}",
+                field="gap",
+            )
+        r_lo, r_hi = self.rows
+        if not all(isinstance(v, int) and not isinstance(v, bool) for v in self.rows) or not (
+            1 <= r_lo <= r_hi <= MAX_ROWS
+        ):
+            raise BadInputError(
+                f"need 1 <= low <= high <= {MAX_ROWS} rows, got {self.rows!r}", field="rows"
+            )
+        t = self.targets
+        if isinstance(t, bool) or not isinstance(t, int) or not 1 <= t <= MAX_TARGETS:
+            raise BadInputError(
+                f"must be in 1 .. {MAX_TARGETS} targets per problem, got {t}", field="targets"
+            )
 
     @property
     def text(self) -> str:
         lo, hi = self.gap
         g = f"{lo:g}" if lo == hi else f"{lo:g}..{hi:g}"
-        return f"{self.kind}?n={self.n}&gap={g}&seed={self.seed}"
+        if self.kind != "rows":
+            return f"{self.kind}?n={self.n}&gap={g}&seed={self.seed}"
+        r_lo, r_hi = self.rows
+        r = f"{r_lo}" if r_lo == r_hi else f"{r_lo}..{r_hi}"
+        return f"rows?n={self.n}&rows={r}&gap={g}&targets={self.targets}&seed={self.seed}"
 
 
 def parse_family(spec: str) -> FamilySpec:
@@ -131,18 +194,31 @@ def parse_family(spec: str) -> FamilySpec:
         raise BadInputError(
             f"unknown family {kind!r} (known: {', '.join(FAMILIES)})", source=src, field="family"
         )
-    values = {"n": 50, "gap": (1.1, 1.6), "seed": 0}
+    values: dict = {"n": 50, "gap": (1.1, 1.6), "seed": 0}
+    if kind == "rows":
+        values.update(gap=(1.2, 1.6), rows=(3, 3), targets=50)
+    known = ", ".join(values)
     try:
         items = parse_qsl(query, keep_blank_values=True, strict_parsing=bool(query))
     except ValueError:
         raise BadInputError(
-            f"malformed query {query!r}; write key=value&key=value (keys n, gap, seed)",
+            f"malformed query {query!r}; write key=value&key=value (keys {known})",
             source=src,
             field="family",
         ) from None
     for key, value in items:
         if key not in values:
-            raise BadInputError("unknown key (known: n, gap, seed)", source=src, field=key)
+            raise BadInputError(f"unknown key (known: {known})", source=src, field=key)
+        if key == "rows":
+            lo, _, hi = value.partition("..")
+            if not all(re.fullmatch(r"\s*\d{1,3}\s*", v) for v in (lo, hi or lo)):
+                raise BadInputError(
+                    f"must be an integer or a range low..high of integers, got {value!r}",
+                    source=src,
+                    field=key,
+                )
+            values[key] = (int(lo), int(hi or lo))
+            continue
         if key == "gap":
             lo, _, hi = value.partition("..")
             try:
@@ -161,8 +237,11 @@ def parse_family(spec: str) -> FamilySpec:
         if not re.fullmatch(r"[+-]?\d{1,30}", value.strip()):
             raise BadInputError(f"must be an integer, got {value!r}", source=src, field=key)
         values[key] = int(value)
+    extra = {"rows": values["rows"], "targets": values["targets"]} if kind == "rows" else {}
     try:
-        return FamilySpec(kind, int(values["n"]), tuple(values["gap"]), int(values["seed"]))
+        return FamilySpec(
+            kind, int(values["n"]), tuple(values["gap"]), int(values["seed"]), **extra
+        )
     except BadInputError as exc:
         raise BadInputError(exc.reason, source=src, field=exc.field) from None
 
@@ -280,6 +359,201 @@ def plates_toml(seed: int, gap: float, plates: int = 2) -> str:
     return head + body + _task(goal, seed)
 
 
+@dataclass(frozen=True)
+class RowsMember:
+    """One member of the ``rows`` family: its problem text and the proof of reachability.
+
+    Attributes
+    ----------
+    text : str
+        The reach problem as TOML (``[task] kind = "reach"``).
+    targets : (T, 3) array, [m]
+        Tip targets, world frame.
+    witness : (T, nq) array, [rad]
+        A configuration of ``hrm16`` per target whose tip is at the target (to 1e-9 m)
+        and whose links keep ``margin + slack`` from every post by the conservative bound.
+    bound : (T,) array, [m]
+        That bound of the clearance per witness (the certifier's exact clearance is at
+        least as large).
+    gaps : (rows,) array
+        Gap factor of each row (arm diameters, surface to surface).
+    row_x : (rows,) array, [m]
+        Position of each row along x.
+    posts : (P, 2) array, [m]
+        ``(x, y)`` of every post's axis.
+    """
+
+    text: str
+    targets: np.ndarray
+    witness: np.ndarray
+    bound: np.ndarray
+    gaps: np.ndarray
+    row_x: np.ndarray
+    posts: np.ndarray
+
+
+def _segment_axis_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``(M, P)`` distances of segments ``a``-``b`` ``(M, 3)`` to vertical lines through
+    ``c`` ``(P, 2)`` — in the horizontal plane, a lower bound of the 3D distance to the
+    finite post [m]."""
+    a2, ab = a[:, :2], (b - a)[:, :2]
+    rel = c[None] - a2[:, None]
+    t = np.einsum("mi,mpi->mp", ab, rel) / np.maximum(np.einsum("mi,mi->m", ab, ab), 1e-18)[:, None]
+    near = a2[:, None] + np.clip(t, 0.0, 1.0)[..., None] * ab[:, None]
+    return np.linalg.norm(near - c[None], axis=2)
+
+
+def _rows_chains(rng, posts, lengths, max_bend, need, z_max, batch=2000, tries=30):
+    """Node chains ``(M, N+1, 3)`` grown link by link from the base along +x.
+
+    Each link's direction is drawn in the cone of ``max_bend`` around the previous one
+    (the first around +x), keeps a non-negative x component and its far node within
+    ``|z| <= z_max``; a draw whose link comes closer than ``need`` to a post axis is
+    drawn again (``tries`` times, then the chain is dropped).
+    """
+    n = len(lengths)
+    P = np.zeros((batch, n + 1, 3))
+    d = np.tile([1.0, 0.0, 0.0], (batch, 1))
+    alive = np.ones(batch, dtype=bool)
+    up = np.array([0.0, 0.0, 1.0])
+    for k in range(n):
+        todo = alive.copy()
+        new = d.copy()
+        for _ in range(tries):
+            idx = np.flatnonzero(todo)
+            if not len(idx):
+                break
+            dk = d[idx]
+            e1 = np.cross(up, dk)
+            e1 /= np.linalg.norm(e1, axis=1)[:, None]
+            e2 = np.cross(dk, e1)
+            bend = max_bend[k] * np.sqrt(rng.uniform(size=len(idx)))
+            phi = rng.uniform(0.0, 2 * np.pi, len(idx))
+            side = np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2
+            nd = np.cos(bend)[:, None] * dk + np.sin(bend)[:, None] * side
+            end = P[idx, k] + lengths[k] * nd
+            ok = (np.abs(end[:, 2]) <= z_max) & (nd[:, 0] >= 0.0)
+            ok &= _segment_axis_distance(P[idx, k], end, posts).min(axis=1) >= need
+            acc = idx[ok]
+            new[acc], P[acc, k + 1] = nd[ok], end[ok]
+            todo[acc] = False
+        alive &= ~todo
+        d = new
+    return P[alive]
+
+
+def _reach_task(targets: np.ndarray) -> str:
+    rows = ",\n".join(f"    [{t[0]:.6f}, {t[1]:.6f}, {t[2]:.6f}]" for t in targets)
+    return (
+        f'[task]\nkind = "reach"\ntolerance = {ROWS_TOLERANCE}\nmargin = {ROWS_MARGIN}\n'
+        f'start = "zero"\ntargets = [\n{rows},\n]\n'
+    )
+
+
+def rows_member(
+    seed: int,
+    gap: tuple[float, float] = (1.2, 1.6),
+    rows: tuple[int, int] | int = 3,
+    targets: int = 50,
+) -> RowsMember:
+    """One member of the ``rows`` family (a reach problem), with its witnesses.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of this member (row count, gaps, lateral shifts, targets).
+    gap : (low, high)
+        Range of the gap factor, drawn per row (arm diameters, surface to surface).
+    rows : int or (low, high)
+        Number of rows of posts (drawn in the range), 1..4.
+    targets : int
+        Tip targets, 1..1000.
+
+    Returns
+    -------
+    RowsMember
+
+    Raises
+    ------
+    BadInputError
+        When the layout leaves fewer reachable places than targets (does not happen for
+        gap factors of 1.2 and more).
+    """
+    from hrm_opt.robot.model import HRM
+
+    rng = np.random.default_rng([seed, 15])
+    r_lo, r_hi = (rows, rows) if isinstance(rows, int) else rows
+    n_rows = int(rng.integers(r_lo, r_hi + 1))
+    lo, hi = gap
+    gaps = rng.uniform(lo, hi, n_rows) if lo < hi else np.full(n_rows, float(lo))
+    robot = HRM.from_urdf(shipped_urdf_path("hrm16.urdf"))
+    rl, rp = robot.link_radius, ROWS_POST_RADIUS
+    D = 2 * rl
+    row_x = ROWS_FIRST_X + ROWS_PITCH * np.arange(n_rows)
+    need = rl + rp + ROWS_MARGIN + ROWS_SLACK
+    behind = row_x[-1] + rp + rl + ROWS_MARGIN  # the tip's ball wholly past the last row
+    lengths = robot.link_lengths
+    max_bend = 0.95 * robot.max_bend
+    found = 0
+    for _layout in range(20):
+        # lateral shifts of the rows; drawn again when they leave too few ways through
+        posts = []
+        for r, x in enumerate(row_x):
+            pitch = 2 * rp + gaps[r] * D
+            # the first row puts a post in front of the straight arm (the zero start collides)
+            shift = rng.uniform(-rp / 2, rp / 2) if r == 0 else rng.uniform(0.0, pitch)
+            k = np.arange(-int(0.7 / pitch) - 1, int(0.7 / pitch) + 2)
+            posts += [(x, y) for y in shift + k * pitch if abs(y) <= 0.65]
+        posts = np.array(posts)
+        chosen: list[np.ndarray] = []
+        for _ in range(10):
+            P = _rows_chains(rng, posts, lengths, max_bend, need, z_max=0.25)
+            tip = P[:, -1]
+            keep = (tip[:, 0] >= behind) & (np.abs(tip[:, 1]) <= 0.4) & (np.abs(tip[:, 2]) <= 0.2)
+            chosen += list(P[keep])
+            if len(chosen) >= targets or not len(chosen):
+                break
+        found = max(found, len(chosen))
+        if len(chosen) >= targets:
+            break
+    if len(chosen) < targets:
+        raise BadInputError(
+            f"rows member {seed}: at most {found} reachable targets found, {targets} asked",
+            field="targets",
+        )
+    P = np.array(chosen[:targets])
+    q = robot.q_from_nodes_batch(P)
+    back = np.array([robot.nodes(qi) for qi in q])
+    if not np.allclose(back, P, atol=1e-9) or any(robot.limit_violations(qi) for qi in q):
+        raise RuntimeError("rows family: a sampled chain is not a configuration in limits")
+    bound = np.array([_segment_axis_distance(c[:-1], c[1:], posts).min() - rl - rp for c in P])
+    head = (
+        f'name = "rows_s{seed}"\n'
+        f'description = "{n_rows} rows of posts, gaps '
+        + ", ".join(f"{g:.2f}" for g in gaps)
+        + f' D; {targets} reachable targets behind them (seed {seed})"\n\n'
+        "# Generated by hrm_opt.problem.families.rows_member; its witnesses (one\n"
+        "# configuration per target) show every target reachable at the margin.\n"
+        '[robot]\nurdf = "models/urdf/hrm16.urdf"\n\n'
+        "[base]\nposition = [0.0, 0.0, 0.0]\nyaw_deg = 0.0\n\n"
+    )
+    body = ""
+    for i, (x, y) in enumerate(posts):
+        body += (
+            f'[[obstacles]]\ntype = "cylinder"\nname = "post_{i}"\ncenter = {_vec([x, y, 0.0])}\n'
+            f"axis = [0.0, 0.0, 1.0]\nradius = {rp}\nlength = {ROWS_POST_LENGTH}\n\n"
+        )
+    return RowsMember(
+        text=head + body + _reach_task(P[:, -1]),
+        targets=P[:, -1].copy(),
+        witness=q,
+        bound=bound,
+        gaps=gaps,
+        row_x=row_x,
+        posts=posts,
+    )
+
+
 _MAKERS = {"cylinders": cylinders_toml, "plates": plates_toml}
 
 
@@ -290,6 +564,10 @@ def family_texts(spec: FamilySpec | str) -> list[tuple[str, str]]:
     out = []
     for i in range(spec.n):
         s = spec.seed + i
+        if spec.kind == "rows":
+            text = rows_member(s, spec.gap, spec.rows, spec.targets).text
+            out.append((f"family:rows#{s}", text))
+            continue
         lo, hi = spec.gap
         gap = lo if lo == hi else float(np.random.default_rng([s, 7]).uniform(lo, hi))
         out.append((f"family:{spec.kind}#{s}", _MAKERS[spec.kind](s, gap)))
