@@ -24,7 +24,7 @@ from hrm_opt.apps.batch.plan import collect_problems, plan_batch
 from hrm_opt.apps.batch.store import CLAIM_MARGIN_S, Claim, ResultStore
 
 from ..conftest import ROOT
-from ..plugins.counting_method import COUNT_ENV
+from ..plugins.counting_method import BARRIER_ENV, COUNT_ENV
 
 SINE = str(ROOT / "problems" / "paper_sine.toml")
 FAMILY = "family:cylinders?n=3"
@@ -100,12 +100,11 @@ NEW_RUNS = ["--methods", "geometric", "--seeds", "0..1", "--quiet"]
 
 def test_read_only_database_file_refused_before_any_run(sine_db, capsys):
     before = sine_db.read_bytes()
-    with read_only(sine_db):
-        t0 = time.perf_counter()
+    with read_only(sine_db), pytest.MonkeyPatch.context() as mp:
+        mp.setenv("HRM_OPT_BATCH_FAULT", "exit:geometric")  # a run that started: an error
         assert main("batch", SINE, *NEW_RUNS, "--db", sine_db) == 2
         line = one_line_error(capsys)
         assert str(sine_db) in line and "results database is read-only" in line
-        assert time.perf_counter() - t0 < 5
         # nothing new to run: fine, the database is only read
         assert main("batch", SINE, "--methods", "geometric", "--db", sine_db, "--quiet") == 0
         assert "1 already stored; 0 now; 0 to do" in capsys.readouterr().out
@@ -159,20 +158,20 @@ def test_two_batches_share_the_work(tmp_path):
     db, counts = tmp_path / "shared.sqlite", tmp_path / "calls.txt"
     args = ["batch", FAMILY, "--methods", "counted", "--seeds", "0..3", "--db", str(db)]
     args += ["--workers", "1", "--quiet"]
-    t0 = time.monotonic()
+    barrier = tmp_path / "barrier"
+    barrier.mkdir()
     procs = [
         subprocess.Popen(
             [sys.executable, "-c", CODE, *args],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
-            text=True,
-            env=_env(counts),
+            text=True,  # each batch's first run waits until the other's has started too
+            env={**_env(counts), BARRIER_ENV: f"{barrier}:{name}:2"},
             cwd=tmp_path,
         )
-        for _ in range(2)
+        for name in ("a", "b")
     ]
-    outs = [p.communicate(timeout=120) for p in procs]
-    elapsed = time.monotonic() - t0
+    outs = [p.communicate(timeout=240) for p in procs]
     for p, (out, err) in zip(procs, outs, strict=True):
         assert p.returncode == 0, err
         assert "0 to do" in out and "12 runs, 0 already stored; 12 now" in out, out
@@ -185,7 +184,6 @@ def test_two_batches_share_the_work(tmp_path):
         assert f"{12 - n} by another batch" in out or n == 12
     with ResultStore(db, readonly=True) as store:
         assert store.claims() == [] and store.integrity_check() == "ok"
-    assert elapsed < 60
 
 
 def _plan_ids(seeds: str) -> list[str]:
