@@ -3,7 +3,6 @@ seeds, a start in collision - each a one-line BadInputError naming the file and 
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 
 import pytest
@@ -34,10 +33,21 @@ def cylinders(extra: str = "", *, before_obstacles: str = ""):
 
 def refused(problem, method: str, **kw) -> BadInputError:
     """The BadInputError of a solve, checked to come before any work and in one line."""
-    t0 = time.perf_counter()
-    with pytest.raises(BadInputError) as exc:
+    import dataclasses
+
+    import hrm_opt.methods.preflight as pf
+
+    real = pf.get_method
+
+    def no_solve(name, kind):  # the method's solve must never be reached
+        def boom(*args, **kwargs):
+            raise AssertionError("the check should come before any work")
+
+        return dataclasses.replace(real(name, kind), solve=boom)
+
+    with pytest.MonkeyPatch.context() as mp, pytest.raises(BadInputError) as exc:
+        mp.setattr(pf, "get_method", no_solve)
         solve(problem, method, **kw)
-    assert time.perf_counter() - t0 < 2.0, "the check should come before any work"
     assert "\n" not in str(exc.value)
     return exc.value
 
