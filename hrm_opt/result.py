@@ -59,7 +59,9 @@ class PointOutcome:
     ----------
     index : int
     status : Status
-        ``SUCCESS`` when solved within tolerance, else ``FAILED`` (or ``ERROR``).
+        ``SUCCESS`` when solved within tolerance (and, for a reach target, certified
+        clear by the margin), else ``FAILED``, ``COLLISION``, ``INFEASIBLE`` (ruled out
+        before any solve) or ``ERROR``.
     message : str
     position_error_m : float
         Tip position error [m] (NaN when not solved).
@@ -68,6 +70,11 @@ class PointOutcome:
     iterations : int
     time_s : float
         Solve time of the point [s].
+    clearance_m : float
+        Certified smallest clearance of the point's configuration [m] (NaN when not
+        solved or not measured per point; ``inf`` without obstacles).
+    clearance_link, clearance_obstacle : str
+        The closest pair of that clearance: robot geometry and obstacle.
     """
 
     index: int
@@ -77,6 +84,9 @@ class PointOutcome:
     axis_error_deg: float = float("nan")
     iterations: int = 0
     time_s: float = 0.0
+    clearance_m: float = float("nan")
+    clearance_link: str = ""
+    clearance_obstacle: str = ""
 
     @property
     def success(self) -> bool:
@@ -89,7 +99,7 @@ class PointOutcome:
     def from_dict(cls, d: dict) -> PointOutcome:
         num = {
             k: float("nan") if d.get(k) is None else float(d[k])
-            for k in ("position_error_m", "axis_error_deg")
+            for k in ("position_error_m", "axis_error_deg", "clearance_m")
         }
         return cls(
             int(d["index"]),
@@ -98,6 +108,8 @@ class PointOutcome:
             **num,
             iterations=int(d.get("iterations", 0)),
             time_s=float(d.get("time_s", 0.0)),
+            clearance_link=str(d.get("clearance_link", "")),
+            clearance_obstacle=str(d.get("clearance_obstacle", "")),
         )
 
 
@@ -140,7 +152,8 @@ class Result:
         The certifier's verdict (:meth:`Certificate.to_dict`).
     seed : int
     points : list of PointOutcome
-        Per-point outcomes of a scan (empty for a traverse).
+        Per-point outcomes of a scan, per-target outcomes of a reach (empty for a
+        traverse).
     """
 
     problem: str

@@ -157,6 +157,9 @@ def _cmd_solve(args) -> int:
     with _BuildLog():
         result = solve(problem, args.method, seed=args.seed, options=options)
     timed = None
+    if args.timing and problem.task.kind == "reach":
+        raise BadInputError("a reach result is one configuration per target, not a motion "
+                            "to time", field="--timing")  # fmt: skip
     if args.timing and result.success:
         from hrm_opt.timing.parametrize import TimingOptions, time_parametrize
 
@@ -168,10 +171,12 @@ def _cmd_solve(args) -> int:
     print(f"status       {result.status.value}")
     print(f"message      {result.message}")
     scan = problem.task.kind == "scan"
-    if result.nodes is not None:
+    if problem.task.kind == "reach":
+        _print_reach(result)
+    elif result.nodes is not None:
         count = f"{len(result.nodes)} scan points" if scan else f"{len(result.nodes) - 1} links"
         print(f"path length  {_mm(result.path_length_m)}  ({count})")
-    if cert:
+    if cert and problem.task.kind != "reach":
         where = ""
         if cert.get("clearance_link"):
             at = cert.get("clearance_at")
@@ -206,6 +211,28 @@ def _cmd_solve(args) -> int:
     if not all(s.ok for s in saved):
         return EXIT_FAILED
     return EXIT_OK if result.success else EXIT_FAILED
+
+
+def _print_reach(result) -> None:
+    """The per-target table of a reach result and the count reached."""
+    points = result.points
+    margin = (result.metrics or {}).get("margin_m", math.nan)
+    print(f"{'target':>6}  {'status':<10}  {'tip error':>10}  {'clearance':>10}  {'time':>8}  "
+          "closest")  # fmt: skip
+    for p in points:
+        tip = f"{p.position_error_m * 1000:7.3f} mm" if math.isfinite(p.position_error_m) else "-"
+        clear = f"{p.clearance_m * 1000:7.2f} mm" if math.isfinite(p.clearance_m) else "-"
+        if p.clearance_m == math.inf:
+            clear = "free"
+        ms = f"{p.time_s * 1000:5.0f} ms" if p.time_s > 0 else "-"
+        pair = f"{p.clearance_link} / {p.clearance_obstacle}" if p.clearance_obstacle else ""
+        if not p.success:
+            pair = p.message
+        print(f"{p.index:>6}  {p.status.value:<10}  {tip:>10}  {clear:>10}  {ms:>8}  {pair}")
+    reached = sum(p.success for p in points)
+    print(f"reached {reached} / {len(points)} targets (margin {margin * 1000:.1f} mm kept)")
+    if math.isfinite(result.min_clearance_m):
+        print(f"clearance    {_mm(result.min_clearance_m)}  (smallest over the reached targets)")
 
 
 def _say(label: str, saved: outputs.SavedOutput, width: int = 12) -> None:
@@ -338,21 +365,23 @@ def _cmd_methods(args) -> int:
 def _cmd_bench(args) -> int:
     import json
 
-    from hrm_opt.apps.bench import SECTIONS, format_report, run_benchmarks
+    from hrm_opt.apps.bench import DEFAULT_SECTIONS, SECTIONS, format_report, run_benchmarks
 
-    sections = SECTIONS if not args.only else tuple(args.only.split(","))
+    sections = DEFAULT_SECTIONS if not args.only else tuple(args.only.split(","))
     bad = [s for s in sections if s not in SECTIONS]
     if bad:
         raise BadInputError(
             f"unknown section {bad[0]!r} (known: {', '.join(SECTIONS)})", field="--only"
         )
+    if args.peer and "reach" not in sections:
+        raise BadInputError("peers run in the reach section; add --only reach", field="--peer")
     outputs.check_outputs({"--json": args.json})
 
     def progress(section):
         if not args.json_only:
             print(f"running {section} ...", file=sys.stderr, flush=True)
 
-    report = run_benchmarks(sections, quick=args.quick, progress=progress)
+    report = run_benchmarks(sections, quick=args.quick, progress=progress, peers=args.peer)
     if not args.json_only:
         print(format_report(report))
     if args.json:
@@ -589,6 +618,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--only", default="", help="comma-separated sections")
     bench.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
     bench.add_argument("--json-only", action="store_true", help="print nothing but errors")
+    bench.add_argument(
+        "--peer",
+        action="append",
+        default=[],
+        choices=("drake", "pink"),
+        help="also run a peer library in the reach section (repeatable; "
+        "pip install 'hrm-opt[bench]')",
+    )
     bench.set_defaults(func=_cmd_bench)
 
     for register in _REGISTRY:

@@ -12,8 +12,9 @@ Imports: :mod:`hrm_opt.robot` (Pinocchio FK of the HRM) and the core modules onl
 from hrm_opt.certify.certifier import (
     Certificate,
     Certifier,
+    certify_reach,
     certify_scan,
     certify_trajectory,
 )
 
-__all__ = ["Certificate", "Certifier", "certify_scan", "certify_trajectory"]
+__all__ = ["Certificate", "Certifier", "certify_reach", "certify_scan", "certify_trajectory"]

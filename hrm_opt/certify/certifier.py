@@ -54,7 +54,7 @@ from hrm_opt.constants import GOAL_TOLERANCE
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.result import Status
 
-__all__ = ["Certificate", "Certifier", "certify_trajectory", "certify_scan"]
+__all__ = ["Certificate", "Certifier", "certify_trajectory", "certify_scan", "certify_reach"]
 
 log = logging.getLogger(__name__)
 
@@ -1066,3 +1066,142 @@ def certify_scan(
         "unsolved_points": missed.tolist(),
     }
     return cert
+
+
+def certify_reach(problem, qs, *, max_step: float = 0.01, broad_phase: bool = True) -> Certificate:
+    """Certify the configurations of a reach task, one per target, at the task's margin.
+
+    Every solved configuration is checked on its own (clearance >= ``task.margin``,
+    bend and joint limits, tip error <= ``task.tolerance``, axis error <=
+    ``task.axis_tolerance_deg`` when the targets have axes), and with ``task.sequence``
+    the straight joint-space move into it from the previous solved configuration,
+    replayed every ``max_step`` [rad]. The move from the start is not checked: the
+    start may be in collision, and a reach result is a set of configurations, not a
+    motion from the start.
+
+    Parameters
+    ----------
+    problem : Problem
+        A ``kind = "reach"`` problem (its plain fields: ``targets``, ``axes``,
+        ``tolerance``, ``axis_tolerance_deg``, ``margin``, ``sequence``).
+    qs : (n, nq) array_like
+        One configuration per target [rad] (NaN rows: targets not solved).
+    max_step : float
+        Largest joint change between replayed samples of a move [rad]. Default 0.01.
+    broad_phase : bool
+        See :class:`Certifier`.
+
+    Returns
+    -------
+    Certificate
+        The smallest clearance over every configuration (and move) with its pair;
+        ``clearance_at`` is the target index (``k - 0.5`` for the move into target
+        ``k``). ``extra`` holds per-target lists: ``passed`` (bool), ``failure`` (why
+        not, ``""`` when passed or not solved), ``position_error_m``,
+        ``axis_error_deg``, ``clearance_m``, ``clearance_link``, ``clearance_obstacle``,
+        ``move_clearance_m`` (sequence: the move into the target), and
+        ``unsolved_targets``.
+    """
+    t0 = time.perf_counter()
+    task = problem.task
+    robot = problem.robot
+    qs = np.atleast_2d(np.asarray(qs, dtype=float))
+    targets = np.asarray(task.targets, dtype=float)
+    axes = None if task.axes is None else np.asarray(task.axes, dtype=float)
+    n = len(targets)
+    if len(qs) != n:
+        raise BadInputError(f"{len(qs)} configurations for {n} targets", field="qs")
+    margin = float(task.margin)
+    certifier = Certifier(problem, margin, broad_phase=broad_phase)
+    ok = np.all(np.isfinite(qs), axis=1)
+    extra = {
+        "passed": [False] * n,
+        "failure": [""] * n,
+        "position_error_m": [math.nan] * n,
+        "axis_error_deg": [math.nan] * n,
+        "clearance_m": [math.nan] * n,
+        "clearance_link": [""] * n,
+        "clearance_obstacle": [""] * n,
+        "move_clearance_m": [math.nan] * n,
+    }
+    total = Certificate(passed=True, bend_limit_deg=float(np.degrees(robot.max_bend.min())))
+    worst = (math.inf, None, math.nan)  # (clearance, certificate, at)
+    previous = None
+    for k in np.flatnonzero(ok):
+        cert = certifier.check(qs[k][None])
+        total.samples += cert.samples
+        total.max_bend_deg = max(total.max_bend_deg, cert.max_bend_deg)
+        total.limit_violations += [f"{v} (target {k})" for v in cert.limit_violations]
+        nodes = robot.nodes(qs[k])
+        e_p = float(np.linalg.norm(nodes[-1] - targets[k]))
+        extra["position_error_m"][k] = e_p
+        extra["clearance_m"][k] = cert.min_clearance_m
+        extra["clearance_link"][k] = cert.clearance_link
+        extra["clearance_obstacle"][k] = cert.clearance_obstacle
+        if cert.min_clearance_m < worst[0]:
+            worst = (cert.min_clearance_m, cert, float(k))
+        why = []
+        if cert.min_clearance_m < margin:
+            why.append(
+                f"clearance {cert.min_clearance_m * 1000:.2f} mm < margin {margin * 1000:.2f} mm "
+                f"({cert.clearance_link} vs '{cert.clearance_obstacle}')"
+            )
+        if cert.limit_violations:
+            why.append(f"limits: {cert.limit_violations[0]}")
+        if not e_p <= task.tolerance:
+            why.append(f"tip error {e_p * 1000:.3f} mm > {task.tolerance * 1000:.3f} mm")
+        if axes is not None:
+            d = nodes[-1] - nodes[-2]
+            cosang = float(d @ axes[k]) / (np.linalg.norm(d) * np.linalg.norm(axes[k]))
+            e_a = math.degrees(math.acos(max(-1.0, min(1.0, cosang))))
+            extra["axis_error_deg"][k] = e_a
+            if not e_a <= task.axis_tolerance_deg:
+                why.append(f"axis off by {e_a:.2f} deg > {task.axis_tolerance_deg:.2f} deg")
+        if task.sequence and previous is not None:
+            a, b = qs[previous], qs[k]
+            steps = max(1, int(math.ceil(float(np.abs(b - a).max()) / max_step)))
+            s = np.arange(1, steps) / steps
+            if len(s):
+                move = certifier.check(a + s[:, None] * (b - a))
+                total.samples += move.samples
+                extra["move_clearance_m"][k] = move.min_clearance_m
+                total.max_bend_deg = max(total.max_bend_deg, move.max_bend_deg)
+                if move.min_clearance_m < worst[0]:
+                    worst = (move.min_clearance_m, move, k - 0.5)
+                if move.min_clearance_m < margin:
+                    why.append(
+                        f"the move from target {previous}: clearance "
+                        f"{move.min_clearance_m * 1000:.2f} mm < margin {margin * 1000:.2f} mm "
+                        f"({move.clearance_link} vs '{move.clearance_obstacle}')"
+                    )
+                if move.limit_violations:
+                    why.append(f"the move from target {previous}: {move.limit_violations[0]}")
+        extra["failure"][k] = "; ".join(why)
+        extra["passed"][k] = not why
+        previous = k
+    if worst[1] is not None:
+        c = worst[1]
+        total.min_clearance_m = worst[0]
+        total.clearance_link, total.clearance_obstacle = c.clearance_link, c.clearance_obstacle
+        total.clearance_points = c.clearance_points
+        total.clearance_at = worst[2]
+    failures = []
+    bad = [k for k in range(n) if ok[k] and not extra["passed"][k]]
+    if bad:
+        failures.append(f"{len(bad)} target(s) refused (first: target {bad[0]}: "
+                        f"{extra['failure'][bad[0]]})")  # fmt: skip
+    missed = np.flatnonzero(~ok)
+    if len(missed):
+        failures.append(f"{len(missed)} target(s) not solved (first: target {missed[0]})")
+    extra["unsolved_targets"] = missed.tolist()
+    fin = [e for e in extra["position_error_m"] if math.isfinite(e)]
+    extra["position_error_max_m"] = max(fin) if fin else math.nan
+    total.failures = failures
+    total.passed = not failures
+    if any("clearance" in extra["failure"][k] for k in bad):
+        total.status = Status.COLLISION
+    elif failures:
+        total.status = Status.INFEASIBLE
+    total.extra = extra
+    total.time_s = time.perf_counter() - t0
+    return total

@@ -20,7 +20,7 @@ import numpy as np
 
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.options import parse_options
-from hrm_opt.methods.registry import Method, available_methods, get_method
+from hrm_opt.methods.registry import KINDS, Method, available_methods, get_method
 from hrm_opt.ranges import SEED_MAX
 
 __all__ = ["preflight", "check_method_tables", "check_seed", "check_start", "start_configuration"]
@@ -62,7 +62,7 @@ def check_method_tables(problem) -> dict:
     out = {}
     for name, table in problem.methods.items():
         if name not in valid:
-            other = [k for k in ("traverse", "scan") if k != kind and name in available_methods(k)]
+            other = [k for k in KINDS if k != kind and name in available_methods(k)]
             hint = f" ({name!r} is a {other[0]} method)" if other else ""
             raise BadInputError(
                 f"no {kind} method of this name{hint}; valid: {', '.join(valid)}",
@@ -81,12 +81,14 @@ def start_configuration(problem) -> tuple[np.ndarray, str]:
     -------
     q : (nq,) array
         Traverse: the straight arm at the base pose (``robot.neutral()``); scan: the
-        task's ``initial`` configuration.
+        task's ``initial`` configuration; reach: the task's ``start``.
     field : str
-        ``"base.position"`` or ``"task.initial"``.
+        ``"base.position"``, ``"task.initial"`` or ``"task.start"``.
     """
     if problem.task.kind == "scan":
         return np.asarray(problem.task.initial, dtype=float), "task.initial"
+    if problem.task.kind == "reach":
+        return np.asarray(problem.task.start, dtype=float), "task.start"
     return problem.robot.neutral(), "base.position"
 
 
@@ -106,7 +108,7 @@ def check_start(problem) -> None:
     from hrm_opt.certify.certifier import Certifier
 
     q, field = start_configuration(problem)
-    if not len(problem.scene) and problem.task.kind != "scan":
+    if not len(problem.scene) and problem.task.kind == "traverse":
         return
     cert = Certifier(problem).check(q[None])
     d = cert.min_clearance_m

@@ -21,6 +21,9 @@ Solve functions
 ``kind = "scan"``
     ``solve(problem, options, seed) -> Result``: the whole scan, certified (the scan
     methods share :func:`hrm_opt.methods.scan.runner.run_scan`, which certifies).
+``kind = "reach"``
+    ``solve(problem, options, seed) -> Result``: every target, certified
+    (:func:`hrm_opt.methods.reach.runner.run_reach`).
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 #: task kinds a method can solve
-KINDS = ("traverse", "scan")
+KINDS = ("traverse", "scan", "reach")
 
 #: modules holding the built-in methods (each ends with its registration), in display order
 BUILTIN_MODULES = (
@@ -60,6 +63,7 @@ BUILTIN_MODULES = (
     "hrm_opt.methods.scan.heuristic",
     "hrm_opt.methods.scan.nlp_ik",
     "hrm_opt.methods.scan.qp_ik",
+    "hrm_opt.methods.reach.methods",
 )
 
 #: colour of the reference curve and of results whose method is not registered
@@ -76,7 +80,7 @@ class Method:
     name : str
         What users type (``--method nlp``), unique within its kind.
     kind : str
-        ``"traverse"`` or ``"scan"``.
+        ``"traverse"``, ``"scan"`` or ``"reach"``.
     options : type
         Options dataclass, built from a problem's ``[methods.<name>]`` table by
         :func:`hrm_opt.methods.options.parse_options`.
@@ -242,7 +246,7 @@ def registered_methods(kind: str | None = None) -> list[Method]:
 
 
 def available_methods(kind: str = "traverse") -> list[str]:
-    """Names of the methods for a task kind (``"traverse"``, ``"scan"`` or ``"all"``)."""
+    """Names of the methods for a task kind (one of :data:`KINDS`, or ``"all"``)."""
     return sorted({m.name for m in registered_methods(kind)})
 
 

@@ -67,7 +67,7 @@ def solve(problem, method: str, *, seed: int | None = None, options: dict | None
     with time_budget(call_time_limit(opts)):
         try:
             out = entry.solve(problem, opts, seed)
-            if kind != "scan":
+            if kind == "traverse":
                 out = finish_traverse(problem, method, out, seed)
             return _complete_timings(out, time.perf_counter() - t0)
         except BadInputError as exc:  # a check inside the method: name the problem's file

@@ -30,7 +30,7 @@ from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Sphere
 from hrm_opt.geometry.scene import Scene
 from hrm_opt.problem.shipped import shipped_data_path, shipped_problem_path, shipped_urdf_path
-from hrm_opt.ranges import MAX_TIME_LIMIT, SEED_MAX
+from hrm_opt.ranges import MAX_MARGIN, MAX_TIME_LIMIT, SEED_MAX
 from hrm_opt.robot.model import HRM
 
 if sys.version_info >= (3, 11):
@@ -41,6 +41,8 @@ else:  # pragma: no cover
 __all__ = [
     "Problem",
     "TraverseTask",
+    "ScanTask",
+    "ReachTask",
     "ReferenceSpec",
     "Limits",
     "load_problem",
@@ -337,6 +339,59 @@ class ScanTask:
 
 
 @dataclass(frozen=True)
+class ReachTask:
+    """Reach a list of tip targets with the base where it is (collision-free IK).
+
+    Each target is solved on its own (``sequence = false``: from ``start``) or in order,
+    each from the previous solution with the least joint change (``sequence = true``).
+    A robot with a platform keeps it at ``start``.
+
+    Attributes
+    ----------
+    targets : (n, 3) array
+        Tip targets, world frame [m].
+    axes : (n, 3) array or None
+        Unit camera/tool direction (the last link's direction) per target, or None
+        (position only).
+    tolerance : float
+        Accepted tip error [m]. Default 1e-3.
+    axis_tolerance_deg : float
+        Accepted axis error [deg]. Default 5.
+    margin : float
+        Clearance every configuration keeps from every obstacle [m], by the certifier.
+        Default 5e-3.
+    start : (nq,) array
+        Configuration the solves start from [rad] (``"zero"``: the straight arm); it may
+        be in collision.
+    sequence : bool
+        Solve the targets in order, each from the previous solution, and certify the
+        straight joint moves between consecutive configurations. Default False.
+    infeasible : tuple of str
+        Per target, why it cannot be reached whatever the method (inside an obstacle,
+        closer to one than ``margin``, beyond the arm's length), ``""`` when nothing
+        rules it out; found on loading, before any solve.
+    """
+
+    targets: np.ndarray
+    axes: np.ndarray | None
+    start: np.ndarray
+    tolerance: float = 1e-3
+    axis_tolerance_deg: float = 5.0
+    margin: float = 5e-3
+    sequence: bool = False
+    infeasible: tuple = ()
+    kind: str = "reach"
+
+    @property
+    def orientation(self) -> bool:
+        """True when the targets carry an axis."""
+        return self.axes is not None
+
+    def __len__(self) -> int:
+        return len(self.targets)
+
+
+@dataclass(frozen=True)
 class Limits:
     """Limits for time parametrisation (SI units; ``None`` means "from the model").
 
@@ -372,7 +427,7 @@ class Problem:
     robot : HRM
         The robot at its base pose.
     scene : Scene
-    task : TraverseTask
+    task : TraverseTask, ScanTask or ReachTask
     methods : dict
         Per-method option tables (``[methods.<name>]``), validated by each method.
     limits : Limits
@@ -607,9 +662,11 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
 
     # task
     tf = top.table("task")
-    kind = tf.string("kind", choices=("traverse", "scan"))
+    kind = tf.string("kind", choices=("traverse", "scan", "reach"))
     if kind == "scan":
         task = _scan_task(tf, robot, scene)
+    elif kind == "reach":
+        task = _reach_task(tf, robot, scene, base_dir)
     else:
         goal = tf.vector("goal")
         tol = tf.number("goal_tolerance", GOAL_TOLERANCE, positive=True, hi=0.5)
@@ -705,6 +762,152 @@ def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:
     )
     tf.check_unknown()
     return task
+
+
+def _reach_task(tf: Fields, robot: HRM, scene: Scene, base: Path | None) -> ReachTask:
+    """The ``kind = "reach"`` task (see :class:`ReachTask`)."""
+    if tf.has("targets") == tf.has("targets_file"):
+        raise tf.error("targets", "give exactly one of targets = [[x, y, z], ...] and targets_file")
+    axes = None
+    if tf.has("targets"):
+        targets = tf.points("targets")
+        if tf.has("axes"):
+            axes = tf.points("axes")
+            if len(axes) != len(targets):
+                raise tf.error("axes", f"must hold one axis per target ({len(targets)})")
+    else:
+        targets, axes = _targets_file(tf, base)
+        if tf.has("axes"):
+            raise tf.error("axes", "give the axes as columns 4-6 of targets_file")
+    if axes is not None:
+        norm = np.linalg.norm(axes, axis=1)
+        zero = np.flatnonzero(norm < 1e-9)
+        if len(zero):
+            where = "axes" if tf.has("axes") else "targets_file"
+            raise tf.error(f"{where}[{zero[0]}]", "an axis of zero length")
+        axes = axes / norm[:, None]
+    start_raw = tf.raw("start", "zero")
+    if isinstance(start_raw, str):
+        if start_raw != "zero":
+            raise tf.error("start", f'must be "zero" or a list of {robot.nq} joint values')
+        start = robot.neutral()
+    else:
+        start = tf.vector("start", robot.nq, limit=2 * math.pi)
+        bad = robot.limit_violations(start, tol=1e-9)
+        if bad:
+            raise tf.error("start", f"outside the joint limits: {bad[0]}")
+    margin = tf.number("margin", 5e-3, nonneg=True, hi=MAX_MARGIN)
+    task = ReachTask(
+        targets=targets,
+        axes=axes,
+        start=start,
+        tolerance=tf.number("tolerance", 1e-3, positive=True, hi=0.1),
+        axis_tolerance_deg=tf.number("axis_tolerance_deg", 5.0, positive=True, hi=90.0),
+        margin=margin,
+        sequence=tf.boolean("sequence", False),
+        infeasible=screen_targets(robot, scene, targets, margin, start),
+    )
+    tf.check_unknown()
+    return task
+
+
+def _targets_file(tf: Fields, base: Path | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Targets (and axes) from a CSV file: 3 columns ``x, y, z`` [m] or 6 with the axis;
+    ``#`` comments, blank lines and one header line are skipped."""
+    name = tf.string("targets_file")
+    path = Path(name)
+    if not path.is_absolute():
+        path = (base / path) if base is not None else Path.cwd() / path
+    if not path.is_file():
+        raise tf.error("targets_file", f"file not found: {path}")
+    try:
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise tf.error("targets_file", f"cannot read {path} ({exc})") from None
+    rows, header = [], False
+    for no, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        cells = [c.strip() for c in text.split(",")]
+        try:
+            row = [float(c) for c in cells]
+        except ValueError:
+            if not rows and not header:
+                header = True  # one header line before the numbers
+                continue
+            raise tf.error("targets_file", f"line {no}: not numbers: {text!r}") from None
+        if len(row) not in (3, 6):
+            raise tf.error("targets_file", f"line {no}: 3 or 6 columns expected, got {len(row)}")
+        if rows and len(row) != len(rows[0]):
+            raise tf.error(
+                "targets_file", f"line {no}: {len(row)} columns, line 1 had {len(rows[0])}"
+            )
+        if not all(math.isfinite(v) for v in row):
+            raise tf.error("targets_file", f"line {no}: must be finite (NaN or inf found)")
+        if max(abs(v) for v in row[:3]) > MAX_COORDINATE:
+            raise tf.error(
+                "targets_file", f"line {no}: each coordinate within +-{MAX_COORDINATE:g} m"
+            )
+        rows.append(row)
+    if not rows:
+        raise tf.error("targets_file", f"no targets in {path}")
+    arr = np.array(rows, dtype=float)
+    return arr[:, :3], (arr[:, 3:] if arr.shape[1] == 6 else None)
+
+
+def screen_targets(robot: HRM, scene: Scene, targets, margin: float, start=None) -> tuple:
+    """Why each tip target is unreachable whatever the method, before any solve.
+
+    A target is ruled out when it lies inside an obstacle, closer to one than ``margin``
+    (the tip is on the robot, so its clearance is at most that distance), or farther
+    from the first joint than the arm is long.
+
+    Parameters
+    ----------
+    robot : HRM
+    scene : Scene
+    targets : (n, 3) array
+        [m].
+    margin : float
+        Required clearance [m].
+    start : (nq,) array, optional
+        Configuration that places the first joint (default: the straight arm).
+
+    Returns
+    -------
+    tuple of str
+        One reason per target, ``""`` when nothing rules it out.
+    """
+    targets = np.asarray(targets, dtype=float)
+    q = robot.neutral() if start is None else np.asarray(start, dtype=float)
+    p0 = robot.nodes(q)[0]
+    out = []
+    dists = (
+        np.array([o.signed_distance(targets) for o in scene.obstacles])
+        if len(scene)
+        else np.zeros((0, len(targets)))
+    )
+    for k, p in enumerate(targets):
+        reach = float(np.linalg.norm(p - p0))
+        reason = ""
+        if len(dists):
+            j = int(np.argmin(dists[:, k]))
+            d, name = float(dists[j, k]), scene.obstacles[j].name
+            if d < 0:
+                reason = f"inside obstacle '{name}' ({-d * 1000:.1f} mm deep)"
+            elif d < margin:
+                reason = (
+                    f"{d * 1000:.1f} mm from obstacle '{name}', closer than the margin "
+                    f"({margin * 1000:.1f} mm)"
+                )
+        if not reason and reach > robot.arm_length + 1e-9:
+            reason = (
+                f"out of reach: {reach:.3f} m from the first joint, the arm is "
+                f"{robot.arm_length:.3f} m long"
+            )
+        out.append(reason)
+    return tuple(out)
 
 
 def _confined_joints(

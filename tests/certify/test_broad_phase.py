@@ -14,7 +14,7 @@ import pinocchio as pin
 import pytest
 
 import hrm_opt
-from hrm_opt.certify.certifier import Certifier, certify_scan, certify_trajectory
+from hrm_opt.certify.certifier import Certifier, certify_reach, certify_scan, certify_trajectory
 from hrm_opt.geometry.tracking import discretize
 from hrm_opt.methods.base import replay_path
 from hrm_opt.methods.reference import reference_curve
@@ -188,6 +188,11 @@ def test_shipped_problems_are_certified_alike():
             assert result.q is not None, sp.name
             full = certify_scan(problem, result.q, broad_phase=False)
             _assert_same(certify_scan(problem, result.q), full, f"{sp.name}: scan")
+            continue
+        if sp.kind == "reach":
+            result = hrm_opt.solve(problem, "nlp")
+            full = certify_reach(problem, result.q, broad_phase=False)
+            _assert_same(certify_reach(problem, result.q), full, f"{sp.name}: reach")
             continue
         for what, path in _paths(problem, geometric=True):
             d, qs, poly = replay_path(problem, path)

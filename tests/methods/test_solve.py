@@ -174,7 +174,7 @@ EXPECTED = {
     "paper_sine/pipeline": (S, INF, "pipeline of radius 62.4 mm is clear"),
     "paper_sine/sqp": (S, INF, "SQP: converged"),
     "reach_rows/heuristic": (F, INF, "initial configuration nodes0 collides"),
-    "reach_rows/nlp": (S, 0.007342148012688283, "reached 10 / 10 targets (margin 5.0 mm kept)"),
+    "reach_rows/nlp": (S, 0.005000480823376633, "reached 10 / 10 targets (margin 5.0 mm kept)"),
     "reach_rows/qp": (F, INF, "QP failed at step 1"),
     "s_slot/geometric": (F, None, "3DSE at T_2 collides with 'wall_a_ym'"),
     "s_slot/inflation": (C, -0.017180558583128846, "link_4_0 vs obstacle 'wall_a_ym'"),
@@ -210,9 +210,8 @@ def _shipped(name: str):
 
 def test_the_gate_covers_every_shipped_problem_and_method():
     """A new shipped problem or method is not certified until its outcome is written above."""
-    from hrm_opt.problem.shipped import shipped_problems
-
     from hrm_opt.methods.registry import BUILTIN_MODULES, registered_methods
+    from hrm_opt.problem.shipped import shipped_problems
 
     rows = shipped_problems()
     assert sorted(p.name for p in rows) == SHIPPED

@@ -241,6 +241,7 @@ def time_cap(seconds: float):
 CHEAP = {
     "traverse": ("inflation", {"time_limit": 0.3, "attempts": 1}),
     "scan": ("heuristic", {"heuristic_iterations": 30}),
+    "reach": ("heuristic", {"heuristic_iterations": 30}),
 }
 
 

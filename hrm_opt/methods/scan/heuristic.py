@@ -21,15 +21,27 @@ __all__ = ["HeuristicScan", "solve_heuristic"]
 
 
 class HeuristicScan:
-    """Per-point solver of the ``heuristic`` scan method (see the module docstring)."""
+    """Per-point solver of the ``heuristic`` scan method (see the module docstring).
 
-    def __init__(self, problem, options: ScanOptions):
+    Parameters
+    ----------
+    problem : Problem
+    options : ScanOptions
+    limits : (N,) array, optional
+        Per-joint bend limits [rad] (default: the scan task's regional limits).
+    orientation : bool, optional
+        Hold the axis (default: the task's ``orientation``).
+    """
+
+    def __init__(self, problem, options: ScanOptions, *, limits=None, orientation=None):
         from hrm_opt.methods.scan.serpentine import SerpentineOptions
 
         self.problem = problem
         robot = problem.robot
         self.robot = robot
-        self.limits = problem.task.bend_limits(robot)
+        task = problem.task
+        self.limits = np.asarray(task.bend_limits(robot) if limits is None else limits, float)
+        self.orientation = bool(task.orientation if orientation is None else orientation)
         self.opts = SerpentineOptions(
             tolerance=options.tolerance, max_iterations=options.heuristic_iterations
         )
@@ -61,14 +73,14 @@ class HeuristicScan:
             robot.link_length,
             self.limits,
             heading=self.heading,
-            tip_direction=axis if self.problem.task.orientation else None,
+            tip_direction=axis if self.orientation else None,
             options=self.opts,
             collides=self.collides if self.check else None,
         )
         q = robot.q_from_nodes(res.nodes, strict=False)
         d = res.nodes[-1] - res.nodes[-2]
         e_a = math.acos(max(-1.0, min(1.0, float(d @ axis) / np.linalg.norm(d))))
-        if not self.problem.task.orientation:
+        if not self.orientation:
             e_a = 0.0
         return IkResult(
             q, res.status, float(res.error), e_a, int(res.iterations),

@@ -1,8 +1,9 @@
 """What the scan methods share: options, the point-by-point loop, certification.
 
 A scan method (``heuristic``, ``nlp``, ``qp``: :mod:`.heuristic`, :mod:`.nlp_ik`,
-:mod:`.qp_ik`) provides a point solver; :func:`run_scan` solves every scan point from the
-previous configuration and certifies the whole scan with
+:mod:`.qp_ik`) provides a point solver; :func:`solve_points` is the point-by-point loop
+(shared with the reach methods, :mod:`hrm_opt.methods.reach`), and :func:`run_scan`
+solves every scan point from the previous configuration and certifies the whole scan with
 :func:`hrm_opt.certify.certify_scan` (every configuration and the straight joint-space
 moves between consecutive ones).
 """
@@ -20,7 +21,7 @@ from hrm_opt.methods.scan.ik import IkOptions, IkResult
 from hrm_opt.ranges import option
 from hrm_opt.result import PointOutcome, Result, Status
 
-__all__ = ["ScanOptions", "run_scan", "point_solver", "joint_motion"]
+__all__ = ["ScanOptions", "PointRun", "solve_points", "run_scan", "point_solver", "joint_motion"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,105 @@ def point_solver(problem, method: str, make, options: ScanOptions):
     return _SOLVERS[key], False
 
 
+@dataclass
+class PointRun:
+    """What :func:`solve_points` did.
+
+    Attributes
+    ----------
+    qs : (n, nq) array
+        Solved configurations [rad]; NaN rows where a point was not solved.
+    points : list of PointOutcome
+        One per point, in order (status from the point solver; not certified yet).
+    failed : list of (int, str, float)
+        ``(index, message, tip error [m])`` of the points the solver did not solve.
+    iterations : list of int
+    times : list of float
+        Per attempted point [s].
+    stopped : int or None
+        The point the loop stopped at (``stop_on_failure``).
+    t0 : float
+        ``time.perf_counter()`` at the start.
+    """
+
+    qs: np.ndarray
+    points: list
+    failed: list
+    iterations: list
+    times: list
+    stopped: int | None
+    t0: float
+
+
+def solve_points(
+    solver,
+    targets,
+    axes,
+    start,
+    *,
+    chain: bool = True,
+    skip=(),
+    stop_on_failure: bool = False,
+) -> PointRun:
+    """Solve tip targets one after the other with a point solver (scan points, reach
+    targets).
+
+    Parameters
+    ----------
+    solver
+        A point solver (:func:`point_solver`): ``solve(target, axis, q_prev) -> IkResult``.
+    targets : (n, 3) array
+        Tip targets [m].
+    axes : (n, 3) array
+        Unit axes (ignored by a solver without orientation).
+    start : (nq,) array
+        Configuration before the first point [rad].
+    chain : bool
+        Each point from the previous solved configuration (default), else every point
+        from ``start``.
+    skip : sequence of str
+        Per point, a reason not to attempt it (``""``: attempt): such a point is
+        ``INFEASIBLE`` with that reason as its message.
+    stop_on_failure : bool
+        Stop at the first point the solver does not solve; the rest are ``FAILED``,
+        "not attempted".
+    """
+    n = len(targets)
+    start = np.asarray(start, dtype=float)
+    qs = np.full((n, len(start)), np.nan)
+    q_prev = start
+    failed, iters, times, points = [], [], [], []
+    t0 = time.perf_counter()
+    stopped = None
+    for k in range(n):
+        reason = skip[k] if k < len(skip) else ""
+        if reason:
+            points.append(PointOutcome(k, Status.INFEASIBLE, reason))
+            continue
+        try:
+            r = solver.solve(targets[k], axes[k], q_prev if chain else start)
+        except SolverError as exc:  # the point fails, the loop goes on (or stops)
+            r = IkResult(q_prev, Status.ERROR, math.nan, math.nan, 0, 0.0, f"solver: {exc}")
+        iters.append(r.iterations)
+        times.append(r.time_s)
+        ok = r.success and np.all(np.isfinite(r.q))
+        points.append(
+            PointOutcome(k, Status.SUCCESS if ok else r.status, r.message,
+                         iterations=int(r.iterations), time_s=float(r.time_s))
+        )  # fmt: skip
+        if ok:
+            qs[k] = r.q
+            q_prev = r.q
+        else:
+            failed.append((k, r.message, r.position_error))
+            if stop_on_failure:
+                stopped = k
+                break
+    for k in range(len(points), n):
+        points.append(PointOutcome(k, Status.FAILED, f"not attempted: stopped at point {stopped}"))
+    return PointRun(qs, points, failed, iters, times, stopped, t0)
+
+
 def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) -> Result:
     """Solve every scan point with the method's point solver and certify the whole scan.
 
@@ -104,33 +204,18 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
     except BadInputError as exc:  # e.g. a QP backend that is not installed
         raise BadInputError(exc.reason, field=f"methods.{method}.{exc.field}") from None
     n = len(path)
-    qs = np.full((n, problem.robot.nq), np.nan)
-    q_prev = np.asarray(task.initial, dtype=float)
-    failed, iters, times, points = [], [], [], []
-    t0 = time.perf_counter()
-    stopped = None
-    for k in range(n):
-        try:
-            r = solver.solve(path.positions[k], path.axes[k], q_prev)
-        except SolverError as exc:  # the point fails, the scan goes on (or stops)
-            r = IkResult(q_prev, Status.ERROR, math.nan, math.nan, 0, 0.0, f"solver: {exc}")
-        iters.append(r.iterations)
-        times.append(r.time_s)
-        ok = r.success and np.all(np.isfinite(r.q))
-        points.append(
-            PointOutcome(k, Status.SUCCESS if ok else r.status, r.message,
-                         iterations=int(r.iterations), time_s=float(r.time_s))
-        )  # fmt: skip
-        if ok:
-            qs[k] = r.q
-            q_prev = r.q
-        else:
-            failed.append((k, r.message, r.position_error))
-            if task.on_failure == "stop":
-                stopped = k
-                break
-    for k in range(len(points), n):
-        points.append(PointOutcome(k, Status.FAILED, f"not attempted: stopped at point {stopped}"))
+    run = solve_points(
+        solver, path.positions, path.axes, task.initial, stop_on_failure=task.on_failure == "stop"
+    )
+    qs, points, failed, iters, times, stopped = (
+        run.qs,
+        run.points,
+        run.failed,
+        run.iterations,
+        run.times,
+        run.stopped,
+    )
+    t0 = run.t0
     solve_time = time.perf_counter() - t0
     result = Result(
         problem=problem.name,
