@@ -39,6 +39,16 @@ Sections
     The paper's Table III grid (D in 10..0.001 mm, limits 60/40/20 deg, 200 reachable
     targets per cell) for the heuristic, ``qp`` and ``nlp``: success rate, iterations
     (median, p95, and the paper's count for the heuristic), time per solve.
+``reach``
+    Reach problems (issue 15): the registered ``reach`` methods through
+    :func:`hrm_opt.solve` on 5 generated ``rows`` problems
+    (``family:rows?n=5&rows=2..4&gap=1.2..1.6&targets=50``) and on the shipped
+    ``reach_rows``: success at the margin by the independent certifier, median and p95
+    time per target. With ``peers``: Drake's ``InverseKinematics`` (IPOPT) on the same
+    targets from the same start, side by side (``drake``), and pink with DAQP against
+    our ``qp`` on the position-only Table III targets at 60 deg (``pink``); a peer that
+    is not installed is reported as such (``pip install 'hrm-opt[bench]'``,
+    :mod:`hrm_opt.apps.peers`). Not in the default run (slow); ``--only reach``.
 """
 
 from __future__ import annotations
@@ -52,12 +62,19 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-__all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS"]
+__all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS", "DEFAULT_SECTIONS"]
 
 SECTIONS = (
     "kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii", "cache",
-    "batch",
+    "batch", "reach",
 )  # fmt: skip
+
+#: sections of a run without ``--only`` (``reach`` takes minutes, its peers longer)
+DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != "reach")
+
+#: the generated reach problems of the ``reach`` section (quick: one member, 10 targets)
+REACH_FAMILY = "rows?n=5&rows=2..4&gap=1.2..1.6&targets=50&seed=0"
+REACH_FAMILY_QUICK = "rows?n=1&rows=3&gap=1.2..1.6&targets=10&seed=0"
 
 
 @dataclass
@@ -445,6 +462,117 @@ def bench_table_iii(repeats: int) -> list[Measurement]:
     return out
 
 
+def _nan_row(section: str, name: str, **extra) -> Measurement:
+    nan = math.nan
+    return Measurement(section, name, nan, nan, nan, nan, nan, 0, None, extra)
+
+
+def _reach_problems(quick: bool) -> list:
+    from hrm_opt.problem.families import family_problems
+    from hrm_opt.problem.problem import load_problem
+    from hrm_opt.problem.shipped import shipped_problem_path
+
+    problems = family_problems(REACH_FAMILY_QUICK if quick else REACH_FAMILY)
+    if not quick and shipped_problem_path("reach_rows") is not None:
+        problems.append(load_problem("reach_rows"))
+    return problems
+
+
+def _reach_row(name: str, success, times_s, **extra) -> Measurement:
+    """Per-target figures of one solver on one problem: success at the margin, times."""
+    ok = np.asarray(success, dtype=bool)
+    t = np.asarray(times_s, dtype=float)
+    m = _stats("reach", name, t if len(t) else [math.nan])
+    m.extra = {
+        "reached": f"{int(ok.sum())}/{len(ok)}",
+        "success": float(ok.mean()) if len(ok) else math.nan,
+        "p95_ms": float(np.percentile(t, 95) * 1e3) if len(t) else math.nan,
+        **extra,
+    }
+    return m
+
+
+def bench_reach(repeats: int, peers: tuple = ()) -> list[Measurement]:
+    """hrm_opt's reach methods and the requested peers on the same reach problems."""
+    import hrm_opt
+    from hrm_opt.apps import peers as peer_mod
+    from hrm_opt.certify import Certifier
+    from hrm_opt.methods.registry import available_methods
+
+    quick = repeats <= 3
+    out: list[Measurement] = []
+    methods = [m for m in ("nlp", "qp", "heuristic") if m in available_methods("reach")]
+    methods += [m for m in available_methods("reach") if m not in methods]
+    if not methods:
+        out.append(_nan_row("reach", "no reach method registered"))
+    status = {p: peer_mod.peer_status(p) for p in peers}
+    for p in peers:
+        if status[p] == peer_mod.INSTALL_HINT:
+            out.append(_nan_row("reach", f"{p}: {status[p]}"))
+    for problem in _reach_problems(quick):
+        task = problem.task
+        label = f"{problem.name} ({len(task.targets)} targets)"
+        cert = Certifier(problem, margin=task.margin)
+
+        def certified(q, k, cert=cert, task=task) -> bool:
+            return bool(
+                cert.check(q[None], goal=task.targets[k], goal_tolerance=task.tolerance).passed
+            )
+
+        for method in methods:
+            res = hrm_opt.solve(problem, method)
+            pts = list(res.points)
+            qs = None if res.q is None else np.asarray(res.q)
+            ok = [
+                p.success
+                and qs is not None
+                and len(qs) == len(task.targets)
+                and certified(qs[k], k)
+                for k, p in enumerate(pts)
+            ]
+            out.append(
+                _reach_row(
+                    f"{method}, {label}", ok, [p.time_s for p in pts], status=res.status.value
+                )
+            )
+        if "drake" in peers and status["drake"] != peer_mod.INSTALL_HINT:
+            r = peer_mod.drake_reach(problem, "ipopt", certifier=cert)
+            out.append(
+                _reach_row(
+                    f"drake IK (IPOPT), {label}",
+                    r["success"],
+                    r["time_s"],
+                    drake_says=int(r["drake_success"].sum()),
+                    build_s=r["build_s"],
+                    fk_mismatch_m=r["fk_mismatch_m"],
+                )
+            )
+    if "pink" in peers and status["pink"] != peer_mod.INSTALL_HINT:
+        from hrm_opt.methods.scan.table_iii import table_iii
+
+        n = 20 if quick else 200
+        tols = (1e-3, 1e-6)
+        ours = table_iii("qp", n_targets=n, tolerances=tols, limits_deg=(60,))
+        theirs = peer_mod.pink_table_iii(n_targets=n, tolerances=tols, limit_deg=60.0)
+        nan = math.nan
+        for who, rows in (("hrm_opt qp", ours), ("pink (DAQP)", theirs)):
+            for row in rows:
+                extra = {
+                    "success": row["success_rate"],
+                    "qp_steps_median": row["iterations_median"],
+                    "qp_steps_p95": row["iterations_p95"],
+                    "time_p95_ms": row["time_p95_ms"],
+                }
+                if "bend_ok_rate" in row:
+                    extra["bend_ok"] = row["bend_ok_rate"]
+                name = f"{who}, Table III 60 deg, D = {row['tolerance_m'] * 1e3:g} mm"
+                out.append(
+                    Measurement("reach", name, row["time_median_ms"], nan, nan, nan, nan, n,
+                                None, extra)
+                )  # fmt: skip
+    return out
+
+
 _RUNNERS = {
     "kinematics": bench_kinematics,
     "envelope": bench_envelope,
@@ -455,21 +583,32 @@ _RUNNERS = {
     "table_iii": bench_table_iii,
     "cache": bench_cache,
     "batch": bench_batch,
+    "reach": bench_reach,
 }
 
 
-def run_benchmarks(sections=SECTIONS, quick: bool = False, progress=None) -> dict:
+def run_benchmarks(sections=DEFAULT_SECTIONS, quick: bool = False, progress=None, peers=()) -> dict:
     """Run the benchmark sections; returns ``{"machine": ..., "measurements": [...]}``.
 
     Parameters
     ----------
     sections : iterable of str
-        Subset of :data:`SECTIONS`.
+        Subset of :data:`SECTIONS` (default :data:`DEFAULT_SECTIONS`: all but ``reach``).
     quick : bool
         Fewer repeats (3 instead of 11), for a smoke run.
     progress : callable, optional
         Called with each section name before it runs.
+    peers : iterable of str
+        Peer libraries for the ``reach`` section (:data:`hrm_opt.apps.peers.PEERS`).
     """
+    from hrm_opt.apps.peers import PEERS, peer_status
+
+    peers = tuple(peers)
+    bad = [p for p in peers if p not in PEERS]
+    if bad:
+        from hrm_opt.exceptions import BadInputError
+
+        raise BadInputError(f"unknown peer {bad[0]!r} (known: {', '.join(PEERS)})", field="peer")
     import casadi
     import coal
     import pinocchio
@@ -485,11 +624,13 @@ def run_benchmarks(sections=SECTIONS, quick: bool = False, progress=None) -> dic
         "casadi": casadi.__version__,
         "repeats": repeats,
     }
+    for p in peers:
+        machine[p] = peer_status(p)
     ms = []
     for s in sections:
         if progress is not None:
             progress(s)
-        ms.extend(_RUNNERS[s](repeats))
+        ms.extend(_RUNNERS[s](repeats, peers) if s == "reach" else _RUNNERS[s](repeats))
     return {"machine": machine, "measurements": [asdict(m) | {"met": m.met} for m in ms]}
 
 
@@ -499,7 +640,7 @@ def format_report(report: dict) -> str:
     lines = [
         f"python {m['python']} on {m['machine']} ({m['cpus']} cpus), numpy {m['numpy']}, "
         f"pinocchio {m['pinocchio']}, coal {m['coal']}, casadi {m['casadi']}; "
-        f"{m['repeats']} repeats",
+        f"{m['repeats']} repeats" + "".join(f"; {p} {m[p]}" for p in ("drake", "pink") if p in m),
         f"{'benchmark':<62} {'median':>9} {'IQR':>17} {'min..max':>19}  target",
     ]
     section = None

@@ -365,21 +365,23 @@ def _cmd_methods(args) -> int:
 def _cmd_bench(args) -> int:
     import json
 
-    from hrm_opt.apps.bench import SECTIONS, format_report, run_benchmarks
+    from hrm_opt.apps.bench import DEFAULT_SECTIONS, SECTIONS, format_report, run_benchmarks
 
-    sections = SECTIONS if not args.only else tuple(args.only.split(","))
+    sections = DEFAULT_SECTIONS if not args.only else tuple(args.only.split(","))
     bad = [s for s in sections if s not in SECTIONS]
     if bad:
         raise BadInputError(
             f"unknown section {bad[0]!r} (known: {', '.join(SECTIONS)})", field="--only"
         )
+    if args.peer and "reach" not in sections:
+        raise BadInputError("peers run in the reach section; add --only reach", field="--peer")
     outputs.check_outputs({"--json": args.json})
 
     def progress(section):
         if not args.json_only:
             print(f"running {section} ...", file=sys.stderr, flush=True)
 
-    report = run_benchmarks(sections, quick=args.quick, progress=progress)
+    report = run_benchmarks(sections, quick=args.quick, progress=progress, peers=args.peer)
     if not args.json_only:
         print(format_report(report))
     if args.json:
@@ -616,6 +618,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--only", default="", help="comma-separated sections")
     bench.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
     bench.add_argument("--json-only", action="store_true", help="print nothing but errors")
+    bench.add_argument(
+        "--peer",
+        action="append",
+        default=[],
+        choices=("drake", "pink"),
+        help="also run a peer library in the reach section (repeatable; "
+        "pip install 'hrm-opt[bench]')",
+    )
     bench.set_defaults(func=_cmd_bench)
 
     for register in _REGISTRY:
