@@ -76,7 +76,7 @@ def registry() -> list:
         TipTarget(9),
         CameraAxis(9, L, 0.01),
         JointCone(math.radians(30.0)),
-        LinkClearance(obstacles[2], 9, 5, r + 0.003),
-        PlaneClearance(9, 5, r + 0.003),
+        LinkClearance(obstacles[2], 9, 5, r + 0.003, link_lengths=np.full(8, L)),
+        PlaneClearance(9, 5, r + 0.003, link_lengths=np.full(8, L)),
     ]
     return rows

@@ -9,9 +9,26 @@ composed with the CasADi kinematics by the methods:
 * :class:`CameraAxis`   ``cos(tol / 2) <= (P_N - P_{N-1}) . a / L`` [-];
 * :class:`JointCone`    ``cos(lambda theta_hat) <= cos(q_a) cos(q_b)`` [-] - the bend of a
   universal joint is ``acos(cos q_a cos q_b)`` (eq. (16)'s regional limit);
-* :class:`LinkClearance` ``sd_j(x_k) >= d_w + m`` at points ``x_k`` along the links, for
-  an analytic obstacle's smooth signed distance; :class:`PlaneClearance` the same for a
+* :class:`LinkClearance` ``sd_j(x_k) >= sqrt(c^2 + s^2 / 4)`` at points ``x_k`` along
+  the links, ``s`` apart, for an analytic obstacle's signed distance (negative inside,
+  so the rows pull a link out of an obstacle); :class:`PlaneClearance` the same for a
   mesh through the tangent plane at its closest point (refreshed by the method).
+
+Clearance between samples
+-------------------------
+The rows hold at samples, the margin must hold along the whole link axis. For *any*
+closed set ``C`` (convex or not: a post, a box, a mesh) the squared distance satisfies
+``d(x)^2 = |x|^2 - max_{y in C} (2 x.y - |y|^2)``: the quadratic ``|x|^2`` minus a
+maximum of affine functions (convex), so along a segment ``x(t) = (1 - t) a + t b`` of
+length ``s``, ``d^2`` lies above its chord less the chord gap of ``|x|^2``:
+
+    d(x(t))^2 >= (1 - t) d(a)^2 + t d(b)^2 - t (1 - t) s^2 >= min(d(a), d(b))^2 - s^2 / 4.
+
+Samples that keep ``sqrt(c^2 + s^2 / 4)`` (:func:`between_samples`) therefore keep ``c``
+everywhere between them - equality for a point obstacle midway, so the bound cannot be
+tightened without knowing the shape. With ``c = d_w + m = 55 mm`` and the default 5
+samples per 128.5 mm link (``s = 32 mm``) the samples keep 2.3 mm more than ``c``; the
+Lipschitz bound ``c + s / 2`` (the 3DSE rows' ``rho``) would ask for 16 mm more.
 """
 
 from __future__ import annotations
@@ -24,7 +41,28 @@ import numpy as np
 from hrm_opt.constraints.base import Arg, Constraint
 
 __all__ = ["TipTarget", "CameraAxis", "JointCone", "LinkClearance", "PlaneClearance",
-           "link_points"]  # fmt: skip
+           "link_points", "between_samples", "sample_bounds"]  # fmt: skip
+
+
+def between_samples(clearance, spacing):
+    """What samples ``spacing`` apart on a segment must keep for every point between them to
+    keep ``clearance`` from any closed set: ``sqrt(clearance^2 + spacing^2 / 4)`` [m] (see
+    the module docstring)."""
+    return math.sqrt(float(clearance) ** 2 + 0.25 * float(spacing) ** 2)
+
+
+def sample_bounds(link_lengths, samples: int, clearance: float) -> np.ndarray:
+    """``(N (samples - 1) + 1,)`` [m]: :func:`between_samples` at every point of
+    :func:`link_points` for links of the given lengths ``(N,)`` [m] (a node shared by two
+    links keeps the larger of their two bounds)."""
+    per_link = [between_samples(float(clearance), float(length) / (samples - 1))
+                for length in np.asarray(link_lengths, dtype=float).reshape(-1)]  # fmt: skip
+    out = []
+    for i, b in enumerate(per_link):
+        out.append(b if i == 0 else max(per_link[i - 1], b))
+        out += [b] * (samples - 2)
+    out.append(per_link[-1])
+    return np.array(out)
 
 
 def link_points(nodes, samples: int):
@@ -118,8 +156,11 @@ class JointCone(Constraint):
 
 
 class LinkClearance(Constraint):
-    """``sd(x_k) >= d_w + m`` [m] at the points ``x_k`` (:func:`link_points`) of the
-    links, for one analytic obstacle's smooth signed distance.
+    """``sd(x_k) - sqrt(c^2 + s^2 / 4) >= 0`` [m] at the points ``x_k`` (:func:`link_points`)
+    of the links, ``s`` apart on their link, for one analytic obstacle's signed distance
+    ``sd`` (negative inside): every point of the links' axes keeps ``c`` from the obstacle
+    (module docstring), and inside the obstacle the rows still have the gradient that
+    pulls the link out.
 
     Parameters
     ----------
@@ -128,26 +169,29 @@ class LinkClearance(Constraint):
     n_nodes, samples : int
         Nodes of the chain and points per link (ends included).
     clearance : float
-        ``d_w + m`` [m].
+        ``c = d_w + m`` [m]: the link radius and the margin.
+    link_lengths : (n_nodes - 1,) array_like
+        The links' lengths [m] (the nodes' spacing, which the kinematics keeps): the
+        samples' spacing ``s``.
     """
 
     name = "link_clearance"
     units = "m"
 
-    def __init__(self, obstacle, n_nodes: int, samples: int, clearance: float):
+    def __init__(self, obstacle, n_nodes: int, samples: int, clearance: float, *,
+                 link_lengths):  # fmt: skip
         self.obstacle = obstacle
         self.samples = int(samples)
         self.clearance = float(clearance)
+        self.need = sample_bounds(link_lengths, self.samples, self.clearance)
         self.inputs = (Arg("nodes", (int(n_nodes), 3)),)
 
     def expression(self, nodes):
         pts = link_points(nodes, self.samples)
-        return ca.vertcat(
+        sd = ca.vertcat(
             *[self.obstacle.signed_distance_casadi(pts[i, :].T) for i in range(pts.shape[0])]
         )
-
-    def bounds(self):
-        return np.full(self.n_rows, self.clearance), np.full(self.n_rows, np.inf)
+        return sd - ca.DM(self.need)
 
     def example(self, rng):
         n = self.inputs[0].shape[0]
@@ -156,23 +200,28 @@ class LinkClearance(Constraint):
 
 
 class PlaneClearance(Constraint):
-    """``a (n . (x_k - c) - d_w - m) + (1 - a) >= 0`` [m] at the link points ``x_k``: a
-    mesh's tangent plane (point ``c``, unit normal ``n``) at its closest point to
-    ``x_k``, switched off where the activity ``a`` is 0 (parameters, one per point).
+    """``a (n . (x_k - c) - sqrt(c_m^2 + s^2 / 4)) + (1 - a) >= 0`` [m] at the link points
+    ``x_k``: a mesh's tangent plane (point ``c``, unit normal ``n``) at its closest point to
+    ``x_k``, switched off where the activity ``a`` is 0 (parameters, one per point); the
+    bound between samples as for :class:`LinkClearance` (exact once the planes are those
+    of the current points).
 
     Parameters
     ----------
     n_nodes, samples : int
     clearance : float
-        ``d_w + m`` [m].
+        ``c_m = d_w + m`` [m].
+    link_lengths : (n_nodes - 1,) array_like
+        The links' lengths [m] (as for :class:`LinkClearance`).
     """
 
     name = "plane_clearance"
     units = "m"
 
-    def __init__(self, n_nodes: int, samples: int, clearance: float):
+    def __init__(self, n_nodes: int, samples: int, clearance: float, *, link_lengths):
         self.samples = int(samples)
         self.clearance = float(clearance)
+        self.need = sample_bounds(link_lengths, self.samples, self.clearance)
         k = (int(n_nodes) - 1) * (self.samples - 1) + 1
         self.n_points = k
         self.inputs = (
@@ -184,10 +233,11 @@ class PlaneClearance(Constraint):
 
     def expression(self, nodes, C, N, A):
         pts = link_points(nodes, self.samples)
+        need = self.need
         rows = []
         for i in range(self.n_points):
             b = 3 * i
-            row = ca.dot(N[b : b + 3], pts[i, :].T - C[b : b + 3]) - self.clearance
+            row = ca.dot(N[b : b + 3], pts[i, :].T - C[b : b + 3]) - need[i]
             rows.append(A[i] * row + (1 - A[i]))
         return ca.vertcat(*rows)
 

@@ -8,9 +8,10 @@ import time
 import numpy as np
 import pytest
 
-from hrm_opt.geometry.obstacles import Sphere
+from hrm_opt.certify.certifier import Certifier
+from hrm_opt.geometry.obstacles import Cylinder, Sphere
 from hrm_opt.geometry.scene import Scene
-from hrm_opt.methods.scan.ik import IkOptions, link_points
+from hrm_opt.methods.scan.ik import CLEARANCE_PAD, IkOptions, link_points
 from hrm_opt.methods.scan.nlp_ik import NlpIk
 from hrm_opt.methods.scan.qp_ik import QpIk
 from hrm_opt.methods.scan.serpentine import sample_configurations
@@ -70,7 +71,91 @@ def test_camera_axis_and_obstacle_clearance(robot, cls):
     assert r.axis_error <= 0.01 + 1e-9
     pts = link_points(robot.nodes(r.q), 17)
     gap = np.linalg.norm(pts - centre, axis=1).min() - 0.04 - robot.link_radius
-    assert gap >= -1e-3  # the IK keeps 3 mm at its 5 samples per link
+    assert gap >= 3e-3  # the margin, between the samples too
+
+
+POST_RADIUS = 0.03
+
+
+def rows_of_posts(robot, n_rows: int = 2, seed: int = 0) -> Problem:
+    """Rows of vertical posts (radius 30 mm, 130-160 mm gaps) 0.3, 0.5, ... m in front of
+    the fixed base, the first row's middle post on the straight arm (which penetrates
+    it by 80 mm)."""
+    rng = np.random.default_rng(seed)
+    posts = []
+    for i in range(n_rows):
+        y0 = 0.0 if i % 2 == 0 else 0.5 * (0.145 + 2 * POST_RADIUS)
+        ys = [y0]
+        for sign in (1.0, -1.0):
+            y = y0
+            for _ in range(2 if i % 2 == 0 else 1 + (sign > 0)):
+                y += sign * (rng.uniform(0.13, 0.16) + 2 * POST_RADIUS)
+                ys.append(y)
+        for j, y in enumerate(sorted(ys)):
+            centre = [0.3 + 0.2 * i, y, 0.0]
+            posts.append(Cylinder.make(f"post_{i}{j}", centre, [0, 0, 1], POST_RADIUS, 0.8))
+    return Problem(name="rows", robot=robot, scene=Scene(posts), task=None)
+
+
+def targets_behind(problem, n: int, *, clearance: float = 0.008, seed: int = 1):
+    """``(n, nq)`` random configurations (40 deg bend cones) whose links keep ``clearance``
+    from the (vertical, tall) posts and whose tips are behind the last row: their tips
+    are reachable targets by construction."""
+    robot = problem.robot
+    rng = np.random.default_rng(seed)
+    posts = problem.scene.obstacles
+    last = max(o.position[0] for o in posts)
+    out = []
+    while len(out) < n:
+        cfg = sample_configurations(20000, np.full(robot.n_joints, math.radians(40.0)),
+                                    robot.link_length, rng=rng)  # fmt: skip
+        a, b = cfg[:, :-1, :2], cfg[:, 1:, :2]
+        ab = b - a
+        gap = np.full(len(cfg), np.inf)
+        for o in posts:
+            p = o.position[:2]
+            t = np.clip(((p - a) * ab).sum(-1) / (ab * ab).sum(-1), 0, 1)
+            d = np.linalg.norm(a + t[..., None] * ab - p, axis=-1).min(axis=1)
+            gap = np.minimum(gap, d - o.radius - robot.link_radius)
+        ok = (gap >= clearance) & (cfg[:, -1, 0] > last + 0.05)
+        ok &= np.abs(cfg[:, :, 2]).max(axis=1) < 0.3
+        out += [robot.q_from_nodes(c) for c in cfg[ok]]
+    return np.array(out[:n])
+
+
+@pytest.fixture(scope="module")
+def posts(robot):
+    problem = rows_of_posts(robot, 2)
+    return problem, targets_behind(problem, 10)
+
+
+#: From the straight (colliding) arm: targets of :func:`targets_behind` reached at the
+#: margin (measured; the others end in a local minimum against the posts)
+FROM_STRAIGHT = {"NlpIk": 5, "QpIk": 5}
+
+
+@pytest.mark.parametrize("cls", [NlpIk, QpIk])
+def test_from_the_straight_colliding_arm_through_posts_at_the_margin(robot, posts, cls):
+    problem, configurations = posts
+    margin = 0.005
+    cert = Certifier(problem)
+    assert cert.clearances(robot.neutral())[0] < -0.07  # the straight arm cuts a post
+    lim = np.full(robot.n_joints, robot.max_bend)
+    ik = cls(problem, IkOptions(margin=margin, position_tolerance=1e-3), limits=lim,
+             orientation=False, confined_joints=0)  # fmt: skip
+    reached = 0
+    for q in configurations:
+        target = robot.nodes(q)[-1]
+        r = ik.solve(target, np.array([1.0, 0.0, 0.0]), robot.neutral())
+        assert "failed at step" not in r.message
+        if r.success:
+            reached += 1
+            assert r.position_error <= 1e-3 and r.clearance >= -0.5 * CLEARANCE_PAD
+            # the margin by the independent certifier, not only at the rows' samples
+            assert cert.clearances(r.q)[0] >= margin, r.message
+        else:
+            assert r.message
+    assert reached == FROM_STRAIGHT[cls.__name__], f"{cls.__name__}: {reached}/10"
 
 
 TABLE_III_KEYS = {"tolerance_m", "limit_deg", "success_rate", "iterations_median",

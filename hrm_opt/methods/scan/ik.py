@@ -8,20 +8,25 @@ from the previous configuration ``q_prev``:
 * regional bend limits of eq. (16): ``cos(q_a) cos(q_b) >= cos(lambda_j theta_hat_j)``
   for every universal joint ``j`` (the bend of a universal joint is
   ``acos(cos q_a cos q_b)``), and the axis limits as bounds;
-* clearance of every link from every obstacle ``>= margin``: each link is sampled at
-  ``link_samples`` points (its capsule's axis); analytic obstacles contribute their exact
-  smooth signed distances minus the link radius (CasADi), meshes a half-space through
-  the closest point found by coal at the current iterate, refreshed between solves
-  (points farther than ``mesh_reach`` from a mesh get no row);
+* clearance of every link from every obstacle ``>= margin`` along the whole link: each
+  link is sampled at ``link_samples`` points of its capsule's axis, and each sample keeps
+  ``sqrt(c^2 + s^2 / 4)``, ``c`` the link radius plus the margin and ``s`` the sample
+  spacing, which keeps ``c`` between the samples too
+  (:mod:`hrm_opt.constraints.ik_rows`); analytic obstacles contribute their exact signed
+  distances (CasADi; negative inside, so a colliding start is pushed out), meshes a
+  half-space through the closest point found by coal at the current iterate, refreshed
+  between solves (points farther than ``mesh_reach`` from a mesh get no row). A solve
+  succeeds only when these rows hold at its result (:attr:`IkResult.clearance`);
 * objective ``(q - q_prev)^T W (q - q_prev)``: the smallest weighted joint change, with
   the confined-region joints ``w_confined`` times heavier.
 
 ``nlp`` states this as a CasADi NLP solved by IPOPT (built once per problem and reused
 for every scan point). ``qp`` is differential IK in the style of pink: at each step a QP
 over ``dq`` through qpsolvers (OSQP by default, any installed backend by name) with the
-tip task from the node Jacobians, the bend limits linearised, and collision avoidance as
-velocity-damper inequalities ``d_k + n_k^T J_k dq >= margin - (1 - xi)(d_k - margin)``
-on coal's distances and normals, iterated to tolerance.
+tip task from the node Jacobians, the bend limits linearised, and the same clearance rows
+``g_k`` linearised as velocity dampers ``g_k + J_k dq >= (1 - xi) g_k``, iterated to
+tolerance; rows violated at the iterate (a colliding start) become elastic (a slack
+priced per metre) so the QP stays feasible and pushes the links out.
 """
 
 from __future__ import annotations
@@ -35,11 +40,17 @@ import coal
 import numpy as np
 
 from hrm_opt.constants import CLEARANCE_MARGIN
-from hrm_opt.constraints.ik_rows import link_points
+from hrm_opt.constraints.ik_rows import LinkClearance, PlaneClearance, link_points
+from hrm_opt.constraints.numeric import Evaluator
 from hrm_opt.ranges import MAX_MARGIN, check_ranges, option
 from hrm_opt.result import Status
 
-__all__ = ["IkOptions", "IkResult", "IkBase", "link_points"]
+__all__ = ["IkOptions", "IkResult", "IkBase", "link_points", "CLEARANCE_PAD"]
+
+#: Added to the link radius and margin in the clearance rows [m]: covers the solvers'
+#: constraint tolerances (IPOPT 1e-7 m) and coal's in the certifier, so a solve whose
+#: rows hold keeps the margin by the independent check.
+CLEARANCE_PAD = 1e-5
 
 
 @dataclass(frozen=True)
@@ -69,6 +80,10 @@ class IkOptions:
         Mesh-linearisation refreshes per scan point (``nlp``). Default 3; range [1, 100].
     qp_solver : str
         qpsolvers backend of ``qp``. Default ``"osqp"``.
+    elastic_qp_solver : str
+        qpsolvers backend of ``qp``'s elastic QPs (clearance rows violated at the
+        iterate, e.g. a colliding start). Default ``"auto"``: the first installed of
+        :data:`hrm_opt.methods.traverse.sqp.AUTO_ELASTIC` (PIQP; OSQP fails on many).
     damper_gain : float
         ``xi`` of the velocity damper (``qp``). Default 0.5; range (0, 1].
     step_limit : float
@@ -84,6 +99,7 @@ class IkOptions:
     max_iterations: int = option(200, ge=1, le=100000)
     outer_iterations: int = option(3, ge=1, le=100)
     qp_solver: str = option("osqp")
+    elastic_qp_solver: str = option("auto")
     damper_gain: float = option(0.5, gt=0.0, le=1.0)
     step_limit: float = option(0.2, gt=0.0, le=math.pi, unit="rad")
 
@@ -100,8 +116,8 @@ class IkResult:
     q : (nq,) array
         The configuration [rad] (the last iterate when not converged).
     status : Status
-        ``SUCCESS`` when the tip (and the camera axis) are within tolerance, else
-        ``FAILED``.
+        ``SUCCESS`` when the tip (and the camera axis) are within tolerance and the
+        clearance rows hold, else ``FAILED``.
     position_error : float
         Tip error [m].
     axis_error : float
@@ -109,6 +125,9 @@ class IkResult:
     iterations : int
     time_s : float
     message : str
+    clearance : float
+        The smallest clearance row at ``q`` [m] (:mod:`hrm_opt.constraints.ik_rows`):
+        ``>= 0`` keeps the margin along every link; ``inf`` without obstacles.
     """
 
     q: np.ndarray
@@ -118,6 +137,7 @@ class IkResult:
     iterations: int
     time_s: float
     message: str = ""
+    clearance: float = math.inf
 
     @property
     def success(self) -> bool:
@@ -156,6 +176,49 @@ class IkBase:
         self._pts = pts
         self.n_pts = pts.shape[0]
         self.points_fn = ca.Function("points", [q], [pts])
+        # the clearance rows (>= 0), one definition for both methods and the result check
+        n_nodes, k = nodes.shape[0], self.n_pts
+        m = len(self.meshes)
+        C, N, A = (ca.SX.sym(a, n * m * k) for a, n in (("c", 3), ("n", 3), ("act", 1)))
+        clear = self.r + options.margin + CLEARANCE_PAD
+        lengths = robot.link_lengths
+        rows = []
+        for j in self.analytic:
+            o = problem.scene.obstacles[j]
+            row = LinkClearance(o, n_nodes, options.link_samples, clear, link_lengths=lengths)
+            rows.append(row.function(nodes))
+        plane = PlaneClearance(n_nodes, options.link_samples, clear, link_lengths=lengths)
+        for i in range(m):
+            xyz = slice(3 * i * k, 3 * (i + 1) * k)
+            rows.append(plane.function(nodes, C[xyz], N[xyz], A[i * k : (i + 1) * k]))
+        g = ca.vertcat(*rows) if rows else ca.SX(0, 1)
+        self._clear_params = (C, N, A)
+        self._clear_rows = g
+        self.n_clear = int(g.shape[0])
+        self._clear_value = None
+        self._clear_jacobian = None
+
+    def clearance_rows(self, q, planes=None) -> np.ndarray:
+        """The clearance rows ``(n_clear,)`` [m] at ``q`` (``>= 0``: the margin is kept),
+        mesh planes from :meth:`mesh_planes` at ``q`` unless given."""
+        if self.n_clear == 0:
+            return np.zeros(0)
+        if self._clear_value is None:
+            fn = ca.Function("clearance", [self._q, *self._clear_params], [self._clear_rows])
+            self._clear_value = Evaluator(fn)
+        c, n, act = self.mesh_planes(q) if planes is None else planes
+        return self._clear_value(q, c.ravel(), n.ravel(), act.ravel())[0]
+
+    def clearance_jacobian(self, q, planes) -> tuple[np.ndarray, np.ndarray]:
+        """The clearance rows ``(n_clear,)`` [m] and their Jacobian ``(n_clear, nq)`` [m/rad]."""
+        if self._clear_jacobian is None:
+            g = self._clear_rows
+            jac = ca.densify(ca.jacobian(g, self._q))
+            fn = ca.Function("clearance_jac", [self._q, *self._clear_params], [g, jac])
+            self._clear_jacobian = Evaluator(fn)
+        c, n, act = planes
+        value, jac = self._clear_jacobian(q, c.ravel(), n.ravel(), act.ravel())
+        return value, jac.reshape(self.n_clear, self.robot.nq)
 
     def errors(self, q, target, axis) -> tuple[float, float]:
         nodes = self.robot.nodes(q)
@@ -168,13 +231,20 @@ class IkBase:
 
     def result(self, q, target, axis, iterations: int, t0: float, message: str) -> IkResult:
         """The outcome at ``q``: ``SUCCESS`` when the tip (and the camera axis) are within
-        tolerance; ``t0`` is the solve's start (``time.perf_counter``)."""
+        tolerance and the clearance rows hold (mesh planes refreshed at ``q``); ``t0`` is
+        the solve's start (``time.perf_counter``)."""
         e_p, e_a = self.errors(q, target, axis)
         ok = e_p <= self.options.position_tolerance and (
             not self.orientation or e_a <= self.options.axis_tolerance
         )
+        rows = self.clearance_rows(q) if np.all(np.isfinite(q)) else np.array([-math.inf])
+        clearance = float(rows.min()) if len(rows) else math.inf
+        if ok and clearance < -0.5 * CLEARANCE_PAD:
+            ok = False
+            message += f"; clearance rows short by {-clearance * 1e3:.3g} mm"
         st = Status.SUCCESS if ok else Status.FAILED
-        return IkResult(q, st, e_p, e_a, int(iterations), time.perf_counter() - t0, message)
+        dt = time.perf_counter() - t0
+        return IkResult(q, st, e_p, e_a, int(iterations), dt, message, clearance)
 
     def mesh_planes(self, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Closest points ``c``, normals ``n`` and activity of every (point, mesh) pair."""

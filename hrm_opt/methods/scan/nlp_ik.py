@@ -11,13 +11,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from hrm_opt.constraints.ik_rows import (
-    CameraAxis,
-    JointCone,
-    LinkClearance,
-    PlaneClearance,
-    TipTarget,
-)
+from hrm_opt.constraints.ik_rows import CameraAxis, JointCone, TipTarget
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
@@ -37,34 +31,26 @@ class NlpIk(IkBase):
         target = ca.SX.sym("p", 3)
         axis = ca.SX.sym("a", 3)
         q_prev = ca.SX.sym("q_prev", nq)
-        m = len(self.meshes)
-        C = ca.SX.sym("c", 3 * m * self.n_pts)
-        N = ca.SX.sym("n", 3 * m * self.n_pts)
-        A = ca.SX.sym("act", m * self.n_pts)
+        C, N, A = self._clear_params
         dq = q - q_prev
         f = ca.sum1(ca.DM(self.weights) * dq**2)
         # the rows are the constraint layer's, composed with the CasADi kinematics
         n_nodes = nodes.shape[0]
-        clear = self.r + options.margin
         rows = [(TipTarget(n_nodes), [nodes, target])]
         if self.orientation:
             rows.append((CameraAxis(n_nodes, self.L, options.axis_tolerance), [nodes, axis]))
         for j, (ia, ib) in enumerate(self.pairs):
             rows.append((JointCone(self.limits[j]), [q[ia], q[ib]]))
-        for j in self.analytic:
-            o = self.problem.scene.obstacles[j]
-            rows.append((LinkClearance(o, n_nodes, options.link_samples, clear), [nodes]))
-        n = self.n_pts
-        for k in range(m):
-            sl = slice(3 * k * n, 3 * (k + 1) * n)
-            plane = PlaneClearance(n_nodes, options.link_samples, clear)
-            rows.append((plane, [nodes, C[sl], N[sl], A[k * n : (k + 1) * n]]))
         g, lbg, ubg = [], [], []
         for row, args in rows:
             g.append(row.function(*args))
             lo, hi = row.bounds()
             lbg += lo.tolist()
             ubg += hi.tolist()
+        # the clearance rows of IkBase (LinkClearance, PlaneClearance), >= 0
+        g.append(self._clear_rows)
+        lbg += [0.0] * self.n_clear
+        ubg += [np.inf] * self.n_clear
         self.lbg, self.ubg = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
         P = ca.vertcat(target, axis, q_prev, C, N, A)
         self.solver = ca.nlpsol(

@@ -12,19 +12,27 @@ import time
 import warnings
 
 import casadi as ca
-import coal
 import numpy as np
 
 from hrm_opt.constraints.ik_rows import JointCone
 from hrm_opt.constraints.numeric import Evaluator
 from hrm_opt.exceptions import BadInputError, SolverError
-from hrm_opt.geometry.obstacles import rotation_from_axis
 from hrm_opt.methods.qp_settings import solver_settings
 from hrm_opt.methods.registry import register_method
-from hrm_opt.methods.scan.ik import IkBase, IkOptions, IkResult
+from hrm_opt.methods.scan.ik import CLEARANCE_PAD, IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
+from hrm_opt.methods.traverse.sqp import AUTO_ELASTIC
 
-__all__ = ["QpIk", "solve_qp_scan"]
+__all__ = ["QpIk", "solve_qp_scan", "ELASTIC_PRICE"]
+
+#: Price of a violated clearance row in the elastic QP [cost per m]: the task's cost is
+#: at most ``(20 mm)^2`` per step, so leaving an obstacle comes first.
+ELASTIC_PRICE = 1.0
+
+#: A solve whose smallest tip error fell by less than ``STALL_FRACTION`` of itself over the
+#: last ``STALL_STEPS`` QP steps is stopped (stuck against obstacles or limits).
+STALL_STEPS = 25
+STALL_FRACTION = 0.05
 
 
 class QpIk(IkBase):
@@ -35,14 +43,19 @@ class QpIk(IkBase):
         super().__init__(problem, options, **task)
         import qpsolvers
 
-        if options.qp_solver not in qpsolvers.available_solvers:
-            raise BadInputError(
-                f"unknown or not installed QP solver {options.qp_solver!r}; available: "
-                f"{', '.join(sorted(qpsolvers.available_solvers))}",
-                field="qp_solver",
-            )
+        installed = qpsolvers.available_solvers
+        elastic = options.elastic_qp_solver
+        if elastic == "auto":
+            elastic = next((s for s in AUTO_ELASTIC if s in installed), options.qp_solver)
+        for field, name in (("qp_solver", options.qp_solver), ("elastic_qp_solver", elastic)):
+            if name not in installed:
+                raise BadInputError(
+                    f"unknown or not installed QP solver {name!r}; available: "
+                    f"{', '.join(sorted(installed))}" + (", auto" if field != "qp_solver" else ""),
+                    field=field,
+                )
+        self.elastic_solver = elastic
         t0 = time.perf_counter()
-        self._capsules = [coal.Capsule(self.r, self.L) for _ in range(self.robot.n_joints)]
         # the joint cones of the constraint layer, 1e-4 rad inside the limit (the
         # linearised cone overshoots by O(dq^2)), linearised from their own Jacobian
         self._cones = []
@@ -53,31 +66,6 @@ class QpIk(IkBase):
                                                    cone.jacobian_function()(qa, qb)])  # fmt: skip
             self._cones.append((Evaluator(both), float(cone.bounds()[0][0])))
         self.build_time_s = time.perf_counter() - t0
-
-    def _distances(self, nodes):
-        """Per (link, obstacle) near pair: distance, unit normal, witness point, link, t."""
-        scene = self.problem.scene
-        out = []
-        reach = self.options.mesh_reach
-        req = coal.DistanceRequest()
-        for i in range(len(nodes) - 1):
-            a, b = nodes[i], nodes[i + 1]
-            lo, hi = np.minimum(a, b) - self.r, np.maximum(a, b) + self.r
-            tf = coal.Transform3s(rotation_from_axis(b - a), 0.5 * (a + b))
-            for j in scene.nearby(lo, hi, reach):
-                o = scene.obstacles[j]
-                res = coal.DistanceResult()
-                d = coal.distance(self._capsules[i], tf, o.coal_geometry, o.transform, req, res)
-                p1, p2 = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
-                v = p1 - p2
-                nv = np.linalg.norm(v)
-                if nv < 1e-9:
-                    continue
-                n = v / nv if d >= 0 else -v / nv
-                # parameter of the witness point's projection on the link axis
-                t = float(np.clip((p1 - a) @ (b - a) / (self.L**2), 0.0, 1.0))
-                out.append((float(d), n, i, t))
-        return out
 
     def _onto_cones(self, q):
         """Pull joints whose bend exceeds its limit (linearisation overshoot) back onto the
@@ -97,6 +85,31 @@ class QpIk(IkBase):
             q[ia], q[ib] = lo * a, lo * b
         return q
 
+    def _elastic_step(self, P, c, G, h, Jv, gv, lb, ub):
+        """The damped least-squares step with the violated clearance rows ``gv + Jv dq >= 0``
+        elastic: ``gv + Jv dq + s >= 0``, ``s >= 0`` priced ``ELASTIC_PRICE`` per metre,
+        so the step pushes the links out as far as the step limit and the other rows let
+        it, and the QP is always feasible."""
+        import qpsolvers
+        import scipy.sparse as sp
+
+        nq, nv = P.shape[0], len(gv)
+        Pe = np.zeros((nq + nv, nq + nv))
+        Pe[:nq, :nq] = P
+        Pe[nq:, nq:] = 1e-6 * np.eye(nv)
+        ce = np.concatenate([c, np.full(nv, ELASTIC_PRICE)])
+        rows = [np.hstack([np.array(G).reshape(-1, nq), np.zeros((len(G), nv))]),
+                np.hstack([-Jv, -np.eye(nv)])]  # fmt: skip
+        Ge = np.vstack(rows)
+        he = np.concatenate([np.asarray(h, dtype=float), gv])
+        lbe = np.concatenate([lb, np.zeros(nv)])
+        ube = np.concatenate([ub, np.full(nv, np.inf)])
+        x = qpsolvers.solve_qp(
+            sp.csc_matrix(Pe), ce, sp.csc_matrix(Ge), he, lb=lbe, ub=ube,
+            solver=self.elastic_solver, **solver_settings(self.elastic_solver),
+        )  # fmt: skip
+        return None if x is None else x[:nq]
+
     def solve(self, target, axis, q_prev) -> IkResult:
         import qpsolvers
         import scipy.sparse as sp
@@ -110,13 +123,18 @@ class QpIk(IkBase):
         kin = self.robot.casadi
         n_nodes = self.robot.n_joints + 1
         node_jac = _node_jacobian(kin, nq)
-        it, msg = 0, "iteration cap reached"
+        steps, msg = 0, "iteration cap reached"
+        best = [math.inf]  # tip error per step: a solve that stops improving is stopped
         settings = solver_settings(o.qp_solver)
-        for it in range(1, o.max_iterations + 1):
+        while True:
             nodes = self.robot.nodes(q)
             warnings.filterwarnings("ignore", module="qpsolvers")
             J = np.asarray(node_jac(q)).reshape(n_nodes, 3, nq)  # rows x0, y0, z0, x1, ...
             e_p = target - nodes[-1]
+            e_pos, e_ax = self.errors(q, target, axis)
+            e_ok = e_pos <= o.position_tolerance and (
+                not self.orientation or e_ax <= o.axis_tolerance
+            )
             rows_A = [J[-1]]
             rows_b = [e_p]
             if self.orientation:
@@ -138,40 +156,63 @@ class QpIk(IkBase):
                 grad[ia], grad[ib] = jac.reshape(-1)
                 G.append(-grad)
                 h.append(float(value[0]) - lo)
-            for d, n, i, t in self._distances(nodes):
-                Jw = (1 - t) * J[i] + t * J[i + 1]
-                G.append(-(n @ Jw))
-                h.append(d - o.margin - (1 - o.damper_gain) * max(d - o.margin, 0.0))
+            planes = self.mesh_planes(q)
+            g, Jg = self.clearance_jacobian(q, planes)
+            near = g < o.mesh_reach
+            if e_ok and (not len(g) or g.min() >= -0.5 * CLEARANCE_PAD):
+                msg = f"converged in {steps} QP steps"
+                break
+            if steps == o.max_iterations:
+                break
+            steps += 1
+            it = steps
+            # rows that hold stay held, as velocity dampers; violated ones are elastic
+            hard = near & (g >= 0.0)
+            G += list(-Jg[hard])
+            h += list(o.damper_gain * g[hard])
+            viol = np.flatnonzero(g < 0.0)
+            best.append(min(best[-1], e_pos))
+            before = best[-STALL_STEPS - 1] if steps > STALL_STEPS else math.inf
+            if before - best[-1] < STALL_FRACTION * before:
+                msg = (f"stalled at step {steps}: the tip error ({e_pos * 1e3:.3g} mm) fell by "
+                       f"less than {STALL_FRACTION:.0%} in {STALL_STEPS} steps")  # fmt: skip
+                break
             lb = np.maximum(self.lb - q, -o.step_limit)
             ub = np.minimum(self.ub - q, o.step_limit)
-            # minimal weighted step that does the (step-limited) task exactly, as equality
-            # rows; if the inequalities make that infeasible, the damped least squares
-            Gm = sp.csc_matrix(np.array(G)) if G else None
-            hv = np.array(h) if h else None
             scale = min(1.0, 0.02 / max(float(np.linalg.norm(b[:3])), 1e-12))
             try:
-                dq = qpsolvers.solve_qp(
-                    sp.csc_matrix(np.diag(self.weights + 1e-6)), np.zeros(nq), Gm, hv,
-                    sp.csc_matrix(A), scale * b, lb=lb, ub=ub, solver=o.qp_solver, **settings,
-                )  # fmt: skip
-                if dq is None or not np.all(np.isfinite(dq)):
+                dq = None
+                if not len(viol):
+                    # minimal weighted step that does the (step-limited) task exactly, as
+                    # equality rows; if the inequalities make that infeasible, the damped
+                    # least squares
+                    Gm = sp.csc_matrix(np.array(G)) if G else None
+                    hv = np.array(h) if h else None
                     dq = qpsolvers.solve_qp(
-                        sp.csc_matrix(P), c, Gm, hv, lb=lb, ub=ub, solver=o.qp_solver, **settings
-                    )
+                        sp.csc_matrix(np.diag(self.weights + 1e-6)), np.zeros(nq), Gm, hv,
+                        sp.csc_matrix(A), scale * b, lb=lb, ub=ub, solver=o.qp_solver,
+                        **settings,
+                    )  # fmt: skip
+                    if dq is None or not np.all(np.isfinite(dq)):
+                        dq = qpsolvers.solve_qp(
+                            sp.csc_matrix(P), c, Gm, hv, lb=lb, ub=ub, solver=o.qp_solver,
+                            **settings,
+                        )  # fmt: skip
+                if dq is None or not np.all(np.isfinite(dq)):
+                    # out of a collision (or the ordinary QPs failed: the backend of
+                    # the elastic ones): the task towards the (step-limited) target
+                    c = -A.T @ (scale * b)
+                    dq = self._elastic_step(P, c, G, h, Jg[viol], g[viol], lb, ub)
             except Exception as exc:  # the backend's own exception types
                 raise SolverError(f"QP backend {o.qp_solver} failed at step {it}: {exc}") from exc
             if dq is None or not np.all(np.isfinite(dq)):
                 msg = f"QP failed at step {it}"
                 break
             q = self._onto_cones(q + dq)
-            e_pos, e_ax = self.errors(q, target, axis)
-            if e_pos <= o.position_tolerance and (not self.orientation or e_ax <= o.axis_tolerance):
-                msg = f"converged in {it} QP steps"
-                break
             if float(np.abs(dq).max()) < 1e-9:
                 msg = f"stalled at step {it} (a constraint blocks the task)"
                 break
-        return self.result(q, target, axis, it, t0, f"QP IK: {msg}")
+        return self.result(q, target, axis, steps, t0, f"QP IK: {msg}")
 
 
 def _node_jacobian(kin, nq: int) -> ca.Function:
