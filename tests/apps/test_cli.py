@@ -285,3 +285,67 @@ def test_byte_order_mark_file_solves(tmp_path, capfd):
     out, err = capfd.readouterr()
     assert code == 0, err
     assert "status       success" in out
+
+
+# ---------------------------------------------------------------- reach
+REACH = """
+name = "reach_cli"
+[robot]
+urdf = "models/urdf/hrm16.urdf"
+[[obstacles]]
+type = "cylinder"
+name = "post"
+center = [0.55, 0.22, 0.0]
+axis = [0, 0, 1]
+radius = 0.03
+length = 0.6
+[task]
+kind = "reach"
+"""
+
+
+def test_solve_reach_prints_the_table_and_the_count(tmp_path):
+    path = tmp_path / "r.toml"
+    path.write_text(REACH + "targets = [[0.85, 0.1, 0.1], [0.8, -0.2, 0.0]]\n")
+    out_json = tmp_path / "r.json"
+    proc = run("solve", str(path), "--method", "nlp", "--json", str(out_json))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = proc.stdout.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.split()[:2] == ["target", "status"])
+    assert "tip error" in lines[head] and "clearance" in lines[head] and "time" in lines[head]
+    for k in (0, 1):
+        cells = lines[head + 1 + k].split()
+        assert cells[:2] == [str(k), "success"] and cells[3] == "mm" and cells[5] == "mm"
+        assert float(cells[4]) >= 5.0 and cells[-1] == "post"  # certified clearance, pair
+    assert "reached 2 / 2 targets (margin 5.0 mm kept)" in proc.stdout
+    data = json.loads(out_json.read_text())
+    assert len(data["q"]) == 2 and len(data["points"]) == 2
+    assert data["points"][0]["clearance_obstacle"] == "post"
+
+
+def test_solve_reach_not_reached_exits_1(tmp_path):
+    path = tmp_path / "r.toml"
+    path.write_text(REACH + "targets = [[0.85, 0.1, 0.1], [0.55, 0.22, 0.0]]\n")
+    proc = run("solve", str(path), "--method", "nlp")
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "reached 1 / 2 targets (margin 5.0 mm kept)" in proc.stdout
+    row = next(line for line in proc.stdout.splitlines() if line.split()[:1] == ["1"])
+    assert "infeasible" in row and "inside obstacle 'post'" in row
+
+
+@pytest.mark.parametrize(
+    ("task", "field"),
+    [
+        ("targets = []\n", "task.targets"),
+        ("targets = [[0.8, nan, 0.1]]\n", "task.targets[0]"),
+        ("targets = [[0.8, 0, 0]]\nstart = [0.0]\n", "task.start"),
+        ("targets = [[0.8, 0, 0]]\naxes = [[0, 0, 0]]\n", "task.axes[0]"),
+    ],
+)
+def test_solve_reach_bad_file_exits_2_with_one_line(tmp_path, task, field):
+    path = tmp_path / "r.toml"
+    path.write_text(REACH + task)
+    proc = run("solve", str(path), "--method", "nlp")
+    assert proc.returncode == 2 and proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(path) in lines[0] and f"'{field}'" in lines[0], lines
