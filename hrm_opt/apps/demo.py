@@ -96,7 +96,7 @@ def main(argv=None) -> int:
 
     print(f"\n{problem.name}: {problem.description}")
     head = (f"{'method':<10} {'status':<11} {'clearance':>10} {'length':>10} {'max bend':>9} "
-            f"{'solve':>9} {'motion':>8}")  # fmt: skip
+            f"{'build':>8} {'total':>9} {'motion':>8}")  # fmt: skip
     print(head)
     print("-" * len(head))
     for r in results:
@@ -106,8 +106,10 @@ def main(argv=None) -> int:
         clear = f"{1e3 * r.min_clearance_m:.1f} mm" if math.isfinite(r.min_clearance_m) else "-"
         length = f"{1e3 * r.path_length_m:.1f} mm" if math.isfinite(r.path_length_m) else "-"
         bend = f"{r.max_bend_deg:.1f} deg" if math.isfinite(r.max_bend_deg) else "-"
+        # the whole call (reference, warm start, build, solve, certification), the build apart
+        build, total = r.timings.get("build_s", 0.0), r.timings.get("total_s", r.solve_time_s)
         print(f"{r.method:<10} {r.status.value:<11} {clear:>10} {length:>10} {bend:>9} "
-              f"{1e3 * r.solve_time_s:>6.0f} ms {dur:>8}")  # fmt: skip
+              f"{1e3 * build:>5.0f} ms {1e3 * total:>6.0f} ms {dur:>8}")  # fmt: skip
     for r in results:
         if not r.success:
             print(f"  {r.method}: {r.message}")
