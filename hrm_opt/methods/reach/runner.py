@@ -37,12 +37,13 @@ class ReachOptions(ScanOptions):
     Attributes
     ----------
     pad : float
-        Clearance the solvers ask for beyond the task's margin [m], so that the
-        certified clearance keeps the margin between the sampled points of the
-        clearance rows. Default 0.0015; range [0, 0.05] m.
+        Clearance the solvers ask for beyond the task's margin [m]. The clearance rows
+        keep their margin between their sample points already (the IK's ``gap`` term),
+        so none is needed for the certifier's check; a pad trades reachability in tight
+        gaps for slack. Default 0; range [0, 0.05] m.
     """
 
-    pad: float = option(0.0015, ge=0.0, le=0.05, unit="m")
+    pad: float = option(0.0, ge=0.0, le=0.05, unit="m")
 
     def reach_ik_options(self, task) -> IkOptions:
         """The :class:`IkOptions` of a solver for ``task``: the margin from the task."""
