@@ -39,7 +39,7 @@ def _problem(task: str, obstacles: str = POST):
 
 
 def test_reach_methods_are_registered():
-    assert set(available_methods("reach")) >= {"nlp", "qp", "heuristic"}
+    assert set(available_methods("reach")) == {"nlp", "qp", "heuristic", "auto"}
 
 
 @pytest.mark.parametrize("method", ["nlp", "qp", "heuristic"])
@@ -186,3 +186,39 @@ def test_the_result_round_trips_through_json():
     assert [pt.to_dict() for pt in back.points] == [pt.to_dict() for pt in r.points]
     assert back.points[0].clearance_obstacle == "post"
     assert np.allclose(back.q, r.q)
+
+
+class _Outcome:
+    """A point solver with a fixed verdict (and a count of its calls)."""
+
+    build_time_s = 0.0
+
+    def __init__(self, ok: bool):
+        self.ok, self.calls = ok, 0
+
+    def solve(self, target, axis, q_prev):
+        self.calls += 1
+        st = Status.SUCCESS if self.ok else Status.FAILED
+        return IkResult(
+            np.array(q_prev), st, 0.0 if self.ok else 0.1, 0.0, 7, 1e-3, f"ok={self.ok}"
+        )
+
+
+def test_auto_falls_back_to_the_next_solver_only_on_a_miss():
+    from hrm_opt.methods.reach.methods import FirstSuccess
+
+    first, second = _Outcome(True), _Outcome(True)
+    r = FirstSuccess([("a", first), ("b", second)]).solve(np.zeros(3), np.ones(3), np.zeros(4))
+    assert r.success and (first.calls, second.calls) == (1, 0) and r.iterations == 7
+    miss, second = _Outcome(False), _Outcome(True)
+    r = FirstSuccess([("a", miss), ("b", second)]).solve(np.zeros(3), np.ones(3), np.zeros(4))
+    assert r.success and second.calls == 1 and r.iterations == 14
+    assert r.message == "a missed (ok=False); ok=True"
+    both = FirstSuccess([("a", _Outcome(False)), ("b", _Outcome(False))])
+    assert not both.solve(np.zeros(3), np.ones(3), np.zeros(4)).success
+
+
+def test_auto_reaches_every_target_certified():
+    r = solve(_problem(TARGETS), "auto")
+    assert r.success and r.message.startswith("reached 3 / 3 targets"), r.message
+    assert all(pt.clearance_m >= 0.005 for pt in r.points)

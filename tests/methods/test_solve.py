@@ -173,6 +173,7 @@ EXPECTED = {
     "paper_sine/nlp": (S, INF, "IPOPT: Solve_Succeeded"),
     "paper_sine/pipeline": (S, INF, "pipeline of radius 62.4 mm is clear"),
     "paper_sine/sqp": (S, INF, "SQP: converged"),
+    "reach_rows/auto": (S, 0.005927364926283525, "reached 10 / 10 targets (margin 5.0 mm kept)"),
     "reach_rows/heuristic": (F, INF, "initial configuration nodes0 collides"),
     "reach_rows/nlp": (S, 0.005894323118321078, "reached 10 / 10 targets (margin 5.0 mm kept)"),
     "reach_rows/qp": (S, 0.005927364926283525, "reached 10 / 10 targets (margin 5.0 mm kept)"),

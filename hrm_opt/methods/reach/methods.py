@@ -1,22 +1,31 @@
-"""The reach methods ``nlp``, ``qp`` and ``heuristic``: the scan point solvers on a
-reach task (the robot's own bend limits, the targets' axes if any, the task's margin).
+"""The reach methods ``nlp``, ``qp``, ``heuristic`` and ``auto``: the scan point solvers
+on a reach task (the robot's own bend limits, the targets' axes if any, the task's
+margin).
 
 ``nlp`` is :class:`~hrm_opt.methods.scan.nlp_ik.NlpIk` (IPOPT), ``qp``
 :class:`~hrm_opt.methods.scan.qp_ik.QpIk` (differential IK through qpsolvers) and
 ``heuristic`` :class:`~hrm_opt.methods.scan.heuristic.HeuristicScan` (the paper's
-serpentine IK, fixed base only); :func:`hrm_opt.methods.reach.runner.run_reach` runs
-and certifies them.
+serpentine IK, fixed base only); ``auto`` tries ``qp`` (the fastest where it converges)
+and, on a target it misses, ``nlp`` from the same start (:class:`FirstSuccess`).
+:func:`hrm_opt.methods.reach.runner.run_reach` runs and certifies them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.reach.runner import ReachOptions, pin_platform, run_reach, solver_task
 from hrm_opt.methods.registry import register_method
 
-__all__ = ["solve_nlp_reach", "solve_qp_reach", "solve_heuristic_reach"]
+__all__ = [
+    "FirstSuccess",
+    "solve_nlp_reach",
+    "solve_qp_reach",
+    "solve_heuristic_reach",
+    "solve_auto_reach",
+]
 
 
 def _nlp(problem, options: ReachOptions):
@@ -46,6 +55,39 @@ def _heuristic(problem, options: ReachOptions):
     return HeuristicScan(problem, opts, limits=task["limits"], orientation=task["orientation"])
 
 
+class FirstSuccess:
+    """A point solver that tries several in turn from the same start and returns the
+    first success (else the last outcome); iterations and time are those of all tries.
+
+    Parameters
+    ----------
+    solvers : sequence of (str, point solver)
+        Names (for the message) and solvers, in the order tried.
+    """
+
+    def __init__(self, solvers):
+        self.solvers = list(solvers)
+        self.build_time_s = sum(s.build_time_s for _, s in self.solvers)
+
+    def solve(self, target, axis, q_prev):
+        t0 = time.perf_counter()
+        iterations, notes, r = 0, [], None
+        for name, solver in self.solvers:
+            r = solver.solve(target, axis, q_prev)
+            iterations += r.iterations
+            if r.success:
+                break
+            notes.append(f"{name} missed ({r.message})")
+        r.message = "; ".join([*notes, r.message]) if notes else r.message
+        r.iterations = iterations
+        r.time_s = time.perf_counter() - t0
+        return r
+
+
+def _auto(problem, options: ReachOptions):
+    return FirstSuccess([("qp", _qp(problem, options)), ("nlp", _nlp(problem, options))])
+
+
 def solve_nlp_reach(problem, options: ReachOptions, seed: int = 0):
     """Every target with IPOPT, certified (see :func:`run_reach`)."""
     return run_reach(problem, "nlp", _nlp, options, seed)
@@ -59,6 +101,12 @@ def solve_qp_reach(problem, options: ReachOptions, seed: int = 0):
 def solve_heuristic_reach(problem, options: ReachOptions, seed: int = 0):
     """Every target with the serpentine IK, certified (see :func:`run_reach`)."""
     return run_reach(problem, "heuristic", _heuristic, options, seed)
+
+
+def solve_auto_reach(problem, options: ReachOptions, seed: int = 0):
+    """Every target with ``qp``, then ``nlp`` where it missed, certified (see
+    :func:`run_reach`)."""
+    return run_reach(problem, "auto", _auto, options, seed)
 
 
 register_method(
@@ -86,5 +134,14 @@ register_method(
     solve_heuristic_reach,
     color="#1f77b4",
     summary="the paper's serpentine IK per target (fixed base)",
+    needs_free_start=False,
+)
+register_method(
+    "auto",
+    "reach",
+    ReachOptions,
+    solve_auto_reach,
+    color="#8c564b",
+    summary="qp per target, then nlp where it misses",
     needs_free_start=False,
 )
