@@ -388,6 +388,11 @@ def time_parametrize(
     options = options or TimingOptions()
     if result.q is None or not result.success:
         return TimedTrajectory(Status.FAILED, "only certified results can be time-parametrised")
+    if problem.task.kind not in ("traverse", "scan"):
+        return TimedTrajectory(
+            Status.FAILED,
+            f"a {problem.task.kind} result is one configuration per target, not a motion to time",
+        )
     s, qs = _path_samples(problem, result, options.knot_spacing)
     path = geometric_path(s, qs)
     note = ""

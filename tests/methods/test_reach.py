@@ -222,3 +222,13 @@ def test_auto_reaches_every_target_certified():
     r = solve(_problem(TARGETS), "auto")
     assert r.success and r.message.startswith("reached 3 / 3 targets"), r.message
     assert all(pt.clearance_m >= 0.005 for pt in r.points)
+
+
+def test_a_reach_result_is_not_timed():
+    from hrm_opt.timing.parametrize import time_parametrize
+
+    p = _problem(TARGETS)
+    r = solve(p, "qp")
+    assert r.success, r.message
+    timed = time_parametrize(p, r)
+    assert timed.status == Status.FAILED and "one configuration per target" in timed.message
