@@ -130,19 +130,22 @@ def posts(robot):
 
 
 #: From the straight (colliding) arm: targets of :func:`targets_behind` reached at the
-#: margin (measured; the others end in a local minimum against the posts)
-FROM_STRAIGHT = {"NlpIk": 5, "QpIk": 5}
+#: margin, measured - without restarts the others end in a local minimum against the
+#: posts; with the default restarts from collision-free seeds all are reached
+FROM_STRAIGHT = {("NlpIk", 0): 5, ("QpIk", 0): 5, ("NlpIk", 8): 10, ("QpIk", 8): 10}
 
 
+@pytest.mark.parametrize("restarts", [0, IkOptions().restarts])
 @pytest.mark.parametrize("cls", [NlpIk, QpIk])
-def test_from_the_straight_colliding_arm_through_posts_at_the_margin(robot, posts, cls):
+def test_from_the_straight_colliding_arm_through_posts_at_the_margin(robot, posts, cls,
+                                                                     restarts):  # fmt: skip
     problem, configurations = posts
     margin = 0.005
     cert = Certifier(problem)
     assert cert.clearances(robot.neutral())[0] < -0.07  # the straight arm cuts a post
     lim = np.full(robot.n_joints, robot.max_bend)
-    ik = cls(problem, IkOptions(margin=margin, position_tolerance=1e-3), limits=lim,
-             orientation=False, confined_joints=0)  # fmt: skip
+    options = IkOptions(margin=margin, position_tolerance=1e-3, restarts=restarts)
+    ik = cls(problem, options, limits=lim, orientation=False, confined_joints=0)
     reached = 0
     for q in configurations:
         target = robot.nodes(q)[-1]
@@ -155,7 +158,7 @@ def test_from_the_straight_colliding_arm_through_posts_at_the_margin(robot, post
             assert cert.clearances(r.q)[0] >= margin, r.message
         else:
             assert r.message
-    assert reached == FROM_STRAIGHT[cls.__name__], f"{cls.__name__}: {reached}/10"
+    assert reached == FROM_STRAIGHT[cls.__name__, restarts], f"{cls.__name__}: {reached}/10"
 
 
 TABLE_III_KEYS = {"tolerance_m", "limit_deg", "success_rate", "iterations_median",

@@ -88,6 +88,14 @@ class IkOptions:
         ``xi`` of the velocity damper (``qp``). Default 0.5; range (0, 1].
     step_limit : float
         Largest joint step per QP iteration [rad]. Default 0.2; range (0, 3.14159] rad.
+    restarts : int
+        After a failed solve, up to this many more, each from one of the seed
+        configurations (below) whose tips are nearest the target (the joint change still
+        measured from the given start). Default 8; range [0, 100].
+    seed_samples : int
+        Random configurations (uniform in the joint limits, fixed seed) drawn once per
+        solver, the first time a restart is needed; those the analytic obstacles'
+        clearance rows accept are the seeds. Default 20000; range [1, 1000000].
     """
 
     margin: float = option(CLEARANCE_MARGIN, ge=0.0, le=MAX_MARGIN, unit="m")
@@ -102,6 +110,8 @@ class IkOptions:
     elastic_qp_solver: str = option("auto")
     damper_gain: float = option(0.5, gt=0.0, le=1.0)
     step_limit: float = option(0.2, gt=0.0, le=math.pi, unit="rad")
+    restarts: int = option(8, ge=0, le=100)
+    seed_samples: int = option(20000, ge=1, le=1000000)
 
     def __post_init__(self) -> None:
         check_ranges(self)
@@ -197,6 +207,65 @@ class IkBase:
         self.n_clear = int(g.shape[0])
         self._clear_value = None
         self._clear_jacobian = None
+        self._seeds = None
+        #: time spent drawing the seeds [s] (once per solver; build time, not a solve's)
+        self.seeds_time_s = 0.0
+
+    def solve(self, target, axis, q_prev) -> IkResult:
+        """Reach ``target`` [m] (and the unit camera ``axis``) from ``q_prev`` [rad] with
+        the least weighted joint change; after a failure up to ``restarts`` more solves
+        from the seeds nearest the target (:meth:`seeds`). Iterations and time are those
+        of all attempts (drawing the seeds, once, is :attr:`seeds_time_s`)."""
+        t0 = time.perf_counter()
+        r = self.solve_once(target, axis, q_prev)
+        if r.success or not self.options.restarts:
+            return r
+        iterations = r.iterations
+        drawn = self.seeds_time_s
+        tips, seeds = self.seeds()
+        t0 += self.seeds_time_s - drawn
+        order = np.argsort(np.linalg.norm(tips - np.asarray(target, float), axis=1))
+        for k, i in enumerate(order[: self.options.restarts]):
+            rk = self.solve_once(target, axis, q_prev, seeds[i])
+            iterations += rk.iterations
+            if rk.success or k == len(order) - 1 or k == self.options.restarts - 1:
+                rk.message += f" (restart {k + 1} from a seed; first: {r.message})"
+                r = rk
+            if rk.success:
+                break
+        r.iterations = iterations
+        r.time_s = time.perf_counter() - t0
+        return r
+
+    def seeds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(tips (S, 3) [m], configurations (S, nq) [rad])``: the seed configurations
+        (:class:`IkOptions` ``seed_samples``) that keep the margin from the analytic
+        obstacles by the clearance rows (meshes are not checked: a seed is a start, the
+        solve from it holds every row). Drawn once, on first use; without analytic
+        obstacles every sample is a seed. Its time is :attr:`seeds_time_s`."""
+        if self._seeds is None:
+            t0 = time.perf_counter()
+            rng = np.random.default_rng(0)
+            n = self.options.seed_samples
+            Q = np.array([self.robot.random_configuration(rng) for _ in range(n)])
+            keep = np.ones(n, dtype=bool)
+            if self.analytic:
+                C, N, A = self._clear_params
+                worst = ca.Function("worst", [self._q, C, N, A], [ca.mmin(self._clear_rows)])
+                zeros = [np.zeros(x.shape[0]) for x in (C, N, A)]  # planes off
+                for a in range(0, n, 4096):
+                    chunk = Q[a : a + 4096]
+                    fn = worst.map(len(chunk))
+                    keep[a : a + 4096] = np.asarray(fn(chunk.T, *zeros)).ravel() >= 0.0
+            Q = Q[keep]
+            tips = np.array([self.robot.nodes(q)[-1] for q in Q]).reshape(-1, 3)
+            self._seeds = (tips, Q)
+            self.seeds_time_s = time.perf_counter() - t0
+        return self._seeds
+
+    def solve_once(self, target, axis, q_prev, q_start=None) -> IkResult:  # pragma: no cover
+        """One solve from ``q_start`` (default ``q_prev``); see the methods."""
+        raise NotImplementedError
 
     def clearance_rows(self, q, planes=None) -> np.ndarray:
         """The clearance rows ``(n_clear,)`` [m] at ``q`` (``>= 0``: the margin is kept),

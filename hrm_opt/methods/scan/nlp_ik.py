@@ -71,11 +71,13 @@ class NlpIk(IkBase):
         )
         self.build_time_s = time.perf_counter() - t0
 
-    def solve(self, target, axis, q_prev) -> IkResult:
+    def solve_once(self, target, axis, q_prev, q_start=None) -> IkResult:
+        """One IPOPT solve from ``q_start`` (default ``q_prev``), the joint change measured
+        from ``q_prev``."""
         t0 = time.perf_counter()
         target = np.asarray(target, dtype=float)
         axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-        q = np.asarray(q_prev, dtype=float).copy()
+        q = np.asarray(q_prev if q_start is None else q_start, dtype=float).copy()
         iterations, status = 0, "not run"
         for _ in range(max(1, self.options.outer_iterations)):
             c, n, act = self.mesh_planes(q)

@@ -110,7 +110,8 @@ class QpIk(IkBase):
         )  # fmt: skip
         return None if x is None else x[:nq]
 
-    def solve(self, target, axis, q_prev) -> IkResult:
+    def solve_once(self, target, axis, q_prev, q_start=None) -> IkResult:
+        """One QP iteration from ``q_start`` (default ``q_prev``)."""
         import qpsolvers
         import scipy.sparse as sp
 
@@ -118,7 +119,7 @@ class QpIk(IkBase):
         o = self.options
         target = np.asarray(target, dtype=float)
         axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-        q = np.asarray(q_prev, dtype=float).copy()
+        q = np.asarray(q_prev if q_start is None else q_start, dtype=float).copy()
         nq = self.robot.nq
         kin = self.robot.casadi
         n_nodes = self.robot.n_joints + 1
