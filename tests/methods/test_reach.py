@@ -232,3 +232,25 @@ def test_a_reach_result_is_not_timed():
     assert r.success, r.message
     timed = time_parametrize(p, r)
     assert timed.status == Status.FAILED and "one configuration per target" in timed.message
+
+
+@pytest.mark.slow
+def test_no_reported_success_without_the_margin_over_200_targets():
+    """Four generated rows problems (50 targets each, the straight start through a post):
+    every target reported a success keeps the margin by the reference certifier (every
+    pair, Pinocchio at every sample), and the tip tolerance."""
+    import hrm_opt
+
+    problems = hrm_opt.family_problems("family:rows?n=4&seed=7")
+    checked = 0
+    for p in problems:
+        r = solve(p, "qp")
+        ref = Certifier(p, broad_phase=False)
+        for pt, q in zip(r.points, r.q, strict=True):
+            checked += 1
+            if pt.success:
+                assert ref.clearances(q)[0] >= p.task.margin, (p.name, pt.index)
+                tip = p.robot.nodes(q)[-1]
+                assert np.linalg.norm(tip - p.task.targets[pt.index]) <= p.task.tolerance
+        assert r.success == all(pt.success for pt in r.points)
+    assert checked >= 200
