@@ -108,7 +108,7 @@ def test_cross_product_size_and_order():
 def test_every_method_has_an_options_class():
     from hrm_opt.methods import available_methods
 
-    for kind in ("traverse", "scan"):
+    for kind in ("traverse", "scan", "reach"):
         for m in available_methods(kind):
             assert batch_plan._option_class(kind, m) is not None, (kind, m)
 
@@ -362,3 +362,24 @@ def test_planning_a_large_family_shows_progress(capsys):
     quiet = _planning_progress(quiet=True)
     quiet("checking the problems", total, total)
     assert capsys.readouterr().err == ""
+
+
+def test_a_reach_problem_is_stored_and_reported(tmp_path, capsys):
+    """A reach run is stored like a scan run: its status, clearance and the per-target
+    outcomes in the result; the report groups it by method."""
+    db = tmp_path / "reach.sqlite"
+    args = ["reach_rows", "--methods", "qp,nlp", "--db", db, "--workers", "1", "--quiet"]
+    assert main("batch", *args) in (0, 1)
+    with ResultStore(db, readonly=True) as store:
+        got = {r["method"]: r for r in store.rows()}
+        assert set(got) == {"qp", "nlp"}
+        for row in got.values():
+            assert row["status"] == "success", row["message"]
+            assert row["min_clearance_m"] >= 0.005
+            result = Result.from_dict(store.result(row["id"]))
+            assert len(result.points) == 10 and all(p.success for p in result.points)
+            assert result.q.shape == (10, 16)
+    capsys.readouterr()
+    assert main("report", db) == 0
+    out = capsys.readouterr().out
+    assert "qp" in out and "nlp" in out and "100.0%" in out
