@@ -69,6 +69,10 @@ class DrakeReach:
         ``"ipopt"`` (default) or ``"snopt"``.
     margin_slack : float
         Added to the task's margin for Drake's bound [m] (see :data:`DRAKE_MARGIN_SLACK`).
+    bend_cones : bool
+        Constrain every universal joint's bend to its cone (default). False: the URDF's
+        per-axis limits only, as a user who loads the URDF gets (the certifier then
+        refuses the answers that leave a cone).
 
     Attributes
     ----------
@@ -76,7 +80,13 @@ class DrakeReach:
         Time to build the plant, the scene and the program [s].
     """
 
-    def __init__(self, problem, solver: str = "ipopt", margin_slack: float = DRAKE_MARGIN_SLACK):
+    def __init__(
+        self,
+        problem,
+        solver: str = "ipopt",
+        margin_slack: float = DRAKE_MARGIN_SLACK,
+        bend_cones: bool = True,
+    ):
         from pydrake.geometry import Box, Capsule, CollisionFilterDeclaration, Cylinder, Sphere
         from pydrake.math import RigidTransform, RotationMatrix
         from pydrake.multibody.inverse_kinematics import InverseKinematics
@@ -143,7 +153,7 @@ class DrakeReach:
         # the bend cone: the angle between consecutive link axes (x of the link frames)
         ex = np.array([1.0, 0.0, 0.0])
         prev = root
-        for uj in robot.joints:
+        for uj in robot.joints if bend_cones else ():
             child = plant.GetJointByName(uj.names[1])
             frame = child.child_body().body_frame()
             ik.AddAngleBetweenVectorsConstraint(prev, ex, frame, ex, 0.0, float(uj.max_bend))
@@ -192,7 +202,7 @@ class DrakeReach:
         return self.to_hrm(result.GetSolution(self._ik.q())), bool(result.is_success()), dt
 
 
-def drake_reach(problem, solver: str = "ipopt", certifier=None) -> dict:
+def drake_reach(problem, solver: str = "ipopt", certifier=None, bend_cones: bool = True) -> dict:
     """Drake on every target of a reach problem, certified by hrm_opt's certifier.
 
     Returns
@@ -205,7 +215,7 @@ def drake_reach(problem, solver: str = "ipopt", certifier=None) -> dict:
     """
     from hrm_opt.certify import Certifier
 
-    peer = DrakeReach(problem, solver)
+    peer = DrakeReach(problem, solver, bend_cones=bend_cones)
     task = problem.task
     cert = certifier or Certifier(problem, margin=task.margin)
     out = {k: [] for k in ("success", "drake_success", "clearance_m", "time_s", "q")}
