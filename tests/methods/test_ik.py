@@ -132,7 +132,7 @@ def posts(robot):
 #: From the straight (colliding) arm: targets of :func:`targets_behind` reached at the
 #: margin, measured - without restarts the others end in a local minimum against the
 #: posts; with the default restarts from collision-free seeds all are reached
-FROM_STRAIGHT = {("NlpIk", 0): 5, ("QpIk", 0): 5, ("NlpIk", 8): 10, ("QpIk", 8): 10}
+FROM_STRAIGHT = {("NlpIk", 0): 5, ("QpIk", 0): 5, ("NlpIk", 16): 10, ("QpIk", 16): 10}
 
 
 @pytest.mark.parametrize("restarts", [0, IkOptions().restarts])

@@ -92,7 +92,7 @@ class IkOptions:
     restarts : int
         After a failed solve, up to this many more, each from one of the seed
         configurations (below) whose tips are nearest the target (the joint change still
-        measured from the given start). Default 8; range [0, 100].
+        measured from the given start). Default 16; range [0, 100].
     seed_samples : int
         Random configurations (uniform in the joint limits, fixed seed) drawn once per
         solver, the first time a restart is needed; those the analytic obstacles'
@@ -111,7 +111,7 @@ class IkOptions:
     elastic_qp_solver: str = option("auto")
     damper_gain: float = option(0.5, gt=0.0, le=1.0)
     step_limit: float = option(0.2, gt=0.0, le=math.pi, unit="rad")
-    restarts: int = option(8, ge=0, le=100)
+    restarts: int = option(16, ge=0, le=100)
     seed_samples: int = option(20000, ge=1, le=1000000)
 
     def __post_init__(self) -> None:
