@@ -55,8 +55,17 @@ def test_smooth_clearance_is_conservative(alpha, L, r, seed):
     assert np.all(g[~inside] <= sd[~inside] + tol)
 
 
+SLOW = pytest.mark.slow  # 6-8 s each: the full suite runs them, `make test-fast` one corner
+
+
 @pytest.mark.parametrize(
-    "alpha_deg,L,r", [(60, 0.1, 0.02), (85, 0.1285, 0.05), (95, 0.1, 0.03), (120, 0.1, 0.02)]
+    "alpha_deg,L,r",
+    [
+        pytest.param(60, 0.1, 0.02, marks=SLOW),
+        pytest.param(85, 0.1285, 0.05, marks=SLOW),
+        pytest.param(95, 0.1, 0.03, marks=SLOW),
+        (120, 0.1, 0.02),
+    ],
 )
 def test_smooth_clearance_is_conservative_around_the_end_joints(alpha_deg, L, r):
     # dense points around both end joints, where the sector certificates and the

@@ -135,8 +135,15 @@ def posts(robot):
 FROM_STRAIGHT = {("NlpIk", 0): 5, ("QpIk", 0): 5, ("NlpIk", 16): 10, ("QpIk", 16): 10}
 
 
-@pytest.mark.parametrize("restarts", [0, IkOptions().restarts])
-@pytest.mark.parametrize("cls", [NlpIk, QpIk])
+@pytest.mark.parametrize(
+    ("cls", "restarts"),
+    [
+        (NlpIk, 0),
+        pytest.param(NlpIk, IkOptions().restarts, marks=pytest.mark.slow),  # 6 s
+        (QpIk, 0),
+        (QpIk, IkOptions().restarts),
+    ],
+)
 def test_from_the_straight_colliding_arm_through_posts_at_the_margin(robot, posts, cls,
                                                                      restarts):  # fmt: skip
     problem, configurations = posts

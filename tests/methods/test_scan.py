@@ -61,6 +61,7 @@ def test_certifier_catches_a_colliding_scan(vertical, results):
     assert any("collision" in f or "tip error" in f for f in cert.failures)
 
 
+@pytest.mark.slow  # 11 s
 def test_unsolved_points_are_reported(vertical):
     r = solve(vertical, "qp", options={"max_iterations": 1})
     assert r.status != Status.SUCCESS
