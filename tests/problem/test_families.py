@@ -75,12 +75,7 @@ def test_progress_is_reported_per_member():
     ],
 )
 def test_bad_rows_specs_are_refused_at_once(spec, field, needle):
-    t0 = time.perf_counter()
-    with pytest.raises(BadInputError) as exc:
-        parse_family(spec)
-    assert time.perf_counter() - t0 < 10  # a hang guard: no member is generated
-    assert exc.value.source == spec and exc.value.field == field
-    assert needle in exc.value.reason and "\n" not in str(exc.value)
+    test_bad_specs_are_refused_at_once(spec, field, needle)
 
 
 def test_rows_spec_defaults_and_text_round_trip():
