@@ -61,6 +61,13 @@ def solver_task(problem) -> dict:
     }
 
 
+def seeds_time(solver) -> float:
+    """Time the point solver (or those it combines) spent drawing restart seeds [s]."""
+    if hasattr(solver, "solvers"):
+        return sum(seeds_time(s) for _, s in solver.solvers)
+    return float(getattr(solver, "seeds_time_s", 0.0))
+
+
 def pin_platform(solver, problem) -> None:
     """Keep a platform at the start: its coordinates' bounds ``lb = ub = start``."""
     robot = problem.robot
@@ -109,10 +116,12 @@ def run_reach(problem, method: str, make, options: ReachOptions, seed: int = 0) 
         axes = np.asarray(task.axes, dtype=float)
     else:  # not used by the solvers without orientation; a unit vector all the same
         axes = np.tile([1.0, 0.0, 0.0], (n, 1))
+    seeds_before = seeds_time(solver)
     run = solve_points(
         solver, task.targets, axes, task.start, chain=task.sequence, skip=task.infeasible
     )
-    solve_time = time.perf_counter() - run.t0
+    seeds_s = seeds_time(solver) - seeds_before  # drawn in this run (once per solver)
+    solve_time = time.perf_counter() - run.t0 - seeds_s
     qs, points = run.qs, run.points
     t1 = time.perf_counter()
     cert = certify_reach(problem, qs)
@@ -163,6 +172,7 @@ def run_reach(problem, method: str, make, options: ReachOptions, seed: int = 0) 
         timings={
             "solve_s": solve_time,
             "build_s": solver.build_time_s if built else 0.0,
+            "seeds_s": seeds_s,
             "certify_s": certify_s,
             "per_point_median_s": float(np.median(times)) if times else math.nan,
         },

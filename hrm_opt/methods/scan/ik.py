@@ -40,7 +40,12 @@ import coal
 import numpy as np
 
 from hrm_opt.constants import CLEARANCE_MARGIN
-from hrm_opt.constraints.ik_rows import LinkClearance, PlaneClearance, link_points
+from hrm_opt.constraints.ik_rows import (
+    LinkClearance,
+    PlaneClearance,
+    between_samples,
+    link_points,
+)
 from hrm_opt.constraints.numeric import Evaluator
 from hrm_opt.ranges import MAX_MARGIN, check_ranges, option
 from hrm_opt.result import Status
@@ -89,6 +94,12 @@ class IkOptions:
         ``xi`` of the velocity damper (``qp``). Default 0.5; range (0, 1].
     step_limit : float
         Largest joint step per QP iteration [rad]. Default 0.2; range (0, 3.14159] rad.
+    tip_step : float
+        Tip motion asked of one QP step (``qp``) near obstacles [m]: a step asks for at
+        most the larger of this and the smallest clearance row (so without obstacles a
+        full Gauss-Newton step), halved after a step that leaves the tip farther from
+        the target and doubled back after one that does not. Default 0.02; range
+        [0.001, 10] m.
     restarts : int
         After a failed solve, up to this many more, each from one of the seed
         configurations (below) whose tips are nearest the target (the joint change still
@@ -111,6 +122,7 @@ class IkOptions:
     elastic_qp_solver: str = option("auto")
     damper_gain: float = option(0.5, gt=0.0, le=1.0)
     step_limit: float = option(0.2, gt=0.0, le=math.pi, unit="rad")
+    tip_step: float = option(0.02, ge=1e-3, le=10.0, unit="m")
     restarts: int = option(16, ge=0, le=100)
     seed_samples: int = option(20000, ge=1, le=1000000)
 
@@ -239,28 +251,69 @@ class IkBase:
         return r
 
     def seeds(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(tips (S, 3) [m], configurations (S, nq) [rad])``: the seed configurations
-        (:class:`IkOptions` ``seed_samples``) that keep the margin from the analytic
-        obstacles by the clearance rows (meshes are not checked: a seed is a start, the
-        solve from it holds every row). Drawn once, on first use; without analytic
-        obstacles every sample is a seed. Its time is :attr:`seeds_time_s`."""
+        """``(tips (S, 3) [m], configurations (S, nq) [rad])``: collision-free seed
+        configurations, drawn once, on first use (:attr:`seeds_time_s`).
+
+        :class:`IkOptions` ``seed_samples`` chains are grown link by link from the base
+        (:func:`~hrm_opt.methods.scan.serpentine.sample_configurations`): each link's
+        direction uniform in its joint's bend cone, drawn again while the link's sample
+        points break the analytic obstacles' clearance rows (the bound between samples
+        included), so the seeds reach through gaps that uniformly drawn configurations
+        almost never do. Chains outside the per-axis joint limits are dropped. Meshes
+        are not checked: a seed is a start, the solve from it holds every row. A
+        platform stays where the solver's bounds hold it (:func:`pin`-ned: ``lb = ub``),
+        else at its neutral coordinates.
+        """
         if self._seeds is None:
+            from hrm_opt.methods.scan.serpentine import sample_configurations
+
             t0 = time.perf_counter()
-            rng = np.random.default_rng(0)
-            n = self.options.seed_samples
-            Q = np.array([self.robot.random_configuration(rng) for _ in range(n)])
-            keep = np.ones(n, dtype=bool)
-            if self.analytic:
-                C, N, A = self._clear_params
-                worst = ca.Function("worst", [self._q, C, N, A], [ca.mmin(self._clear_rows)])
-                zeros = [np.zeros(x.shape[0]) for x in (C, N, A)]  # planes off
-                for a in range(0, n, 4096):
-                    chunk = Q[a : a + 4096]
-                    fn = worst.map(len(chunk))
-                    keep[a : a + 4096] = np.asarray(fn(chunk.T, *zeros)).ravel() >= 0.0
-            Q = Q[keep]
-            tips = np.array([self.robot.nodes(q)[-1] for q in Q]).reshape(-1, 3)
-            self._seeds = (tips, Q)
+            robot = self.robot
+            base_q = np.where(
+                self.lb == self.ub, self.lb, np.clip(robot.neutral(), self.lb, self.ub)
+            )
+            for uj in robot.joints:
+                base_q[list(uj.q_index)] = 0.0
+            straight = robot.nodes(base_q)
+            heading = straight[1] - straight[0]
+            scene = self.problem.scene
+            obstacles = [scene.obstacles[i] for i in self.analytic]
+            o_lo, o_hi = scene.aabb_lower[self.analytic], scene.aabb_upper[self.analytic]
+            t = np.linspace(0.0, 1.0, self.options.link_samples)
+            clear = self.r + self.options.margin + CLEARANCE_PAD
+            lengths = robot.link_lengths
+
+            def free(j, a, b):
+                need = between_samples(clear, lengths[j] / (len(t) - 1))
+                pts = a[:, None] * (1 - t)[None, :, None] + b[:, None] * t[None, :, None]
+                lo, hi = np.minimum(a, b) - need, np.maximum(a, b) + need
+                ok = np.ones(len(a), dtype=bool)
+                # links whose box meets an obstacle's box
+                meets = np.all((lo[:, None] <= o_hi[None]) & (hi[:, None] >= o_lo[None]), axis=2)
+                for k in np.flatnonzero(meets.any(axis=0)):
+                    o = obstacles[k]
+                    near = np.flatnonzero(meets[:, k] & ok)
+                    if len(near):
+                        sd = o.signed_distance(pts[near].reshape(-1, 3)).reshape(len(near), -1)
+                        ok[near] = (sd >= need).all(axis=1)
+                return ok
+
+            nodes = sample_configurations(
+                self.options.seed_samples,
+                np.minimum(self.limits, [uj.max_bend for uj in robot.joints]),
+                lengths, heading=heading, base=straight[0], rng=0,
+                keep=free if obstacles else None,
+            )  # fmt: skip
+            if len(nodes):
+                yaw = 0.0
+                if robot.has_platform:
+                    yaw = float(base_q[robot.model.joints[robot.platform_joint_ids[1]].idx_q])
+                Q = robot.q_from_nodes_batch(nodes, yaw=yaw, tol=1e-6)
+                inside = np.all((Q >= self.lb - 1e-12) & (Q <= self.ub + 1e-12), axis=1)
+                nodes, Q = nodes[inside], Q[inside]
+            else:
+                Q = np.zeros((0, robot.nq))
+            self._seeds = (nodes[:, -1].copy(), Q)
             self.seeds_time_s = time.perf_counter() - t0
         return self._seeds
 

@@ -17,7 +17,7 @@ import numpy as np
 from hrm_opt.constraints.ik_rows import JointCone
 from hrm_opt.constraints.numeric import Evaluator
 from hrm_opt.exceptions import BadInputError, SolverError
-from hrm_opt.methods.qp_settings import solver_settings
+from hrm_opt.methods.qp_settings import prefers_dense, solver_settings
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.scan.ik import CLEARANCE_PAD, IkBase, IkOptions, IkResult
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
@@ -33,6 +33,9 @@ ELASTIC_PRICE = 1.0
 #: last ``STALL_STEPS`` QP steps is stopped (stuck against obstacles or limits).
 STALL_STEPS = 25
 STALL_FRACTION = 0.05
+
+#: The smallest trust radius of the tip step [m] (see :class:`IkOptions` ``tip_step``).
+MIN_TIP_STEP = 1e-3
 
 
 class QpIk(IkBase):
@@ -56,16 +59,27 @@ class QpIk(IkBase):
                 )
         self.elastic_solver = elastic
         t0 = time.perf_counter()
-        # the joint cones of the constraint layer, 1e-4 rad inside the limit (the
-        # linearised cone overshoots by O(dq^2)), linearised from their own Jacobian
-        self._cones = []
-        for lim in self.limits:
-            cone = JointCone(float(lim) - 1e-4)
-            qa, qb = cone.symbols
-            both = ca.Function("cone", [qa, qb], [cone.function(qa, qb),
-                                                   cone.jacobian_function()(qa, qb)])  # fmt: skip
-            self._cones.append((Evaluator(both), float(cone.bounds()[0][0])))
+        self._step_eval = Evaluator(self._step_function())
         self.build_time_s = time.perf_counter() - t0
+
+    def _step_function(self) -> ca.Function:
+        """``q -> (tip, previous node [m], their Jacobians (3, nq) [m/rad], cone rows
+        (n_joints,) [-], their Jacobian (n_joints, nq))``: what one QP step needs from
+        the kinematics, in one call. The cones are the constraint layer's
+        :class:`~hrm_opt.constraints.ik_rows.JointCone`, 1e-4 rad inside the limit (the
+        linearised cone overshoots by O(dq^2)); :attr:`cone_lower` holds their bounds."""
+        q, nodes = self._q, self._nodes
+        tip, prev = nodes[-1, :].T, nodes[-2, :].T
+        cones, lower = [], []
+        for lim, (ia, ib) in zip(self.limits, self.pairs, strict=True):
+            cone = JointCone(float(lim) - 1e-4)
+            cones.append(cone.function(q[ia], q[ib]))
+            lower.append(float(cone.bounds()[0][0]))
+        self.cone_lower = np.array(lower)
+        cone = ca.vertcat(*cones)
+        outs = [tip, prev, ca.jacobian(tip, q), ca.jacobian(prev, q), cone,
+                ca.densify(ca.jacobian(cone, q))]  # fmt: skip
+        return ca.Function("qp_ik_step", [q], [ca.densify(o) for o in outs])
 
     def _onto_cones(self, q):
         """Pull joints whose bend exceeds its limit (linearisation overshoot) back onto the
@@ -85,81 +99,80 @@ class QpIk(IkBase):
             q[ia], q[ib] = lo * a, lo * b
         return q
 
+    def _qp(self, solver, P, c, G=None, h=None, A=None, b=None, lb=None, ub=None):
+        """``qpsolvers.solve_qp`` in the backend's preferred format (None on failure)."""
+        import qpsolvers
+        import scipy.sparse as sp
+
+        if not prefers_dense(solver, 1.0):
+            P, G, A = (None if M is None else sp.csc_matrix(M) for M in (P, G, A))
+        return qpsolvers.solve_qp(P, c, G, h, A, b, lb=lb, ub=ub, solver=solver,
+                                  **solver_settings(solver))  # fmt: skip
+
     def _elastic_step(self, P, c, G, h, Jv, gv, lb, ub):
         """The damped least-squares step with the violated clearance rows ``gv + Jv dq >= 0``
         elastic: ``gv + Jv dq + s >= 0``, ``s >= 0`` priced ``ELASTIC_PRICE`` per metre,
         so the step pushes the links out as far as the step limit and the other rows let
         it, and the QP is always feasible."""
-        import qpsolvers
-        import scipy.sparse as sp
-
         nq, nv = P.shape[0], len(gv)
         Pe = np.zeros((nq + nv, nq + nv))
         Pe[:nq, :nq] = P
         Pe[nq:, nq:] = 1e-6 * np.eye(nv)
         ce = np.concatenate([c, np.full(nv, ELASTIC_PRICE)])
-        rows = [np.hstack([np.array(G).reshape(-1, nq), np.zeros((len(G), nv))]),
-                np.hstack([-Jv, -np.eye(nv)])]  # fmt: skip
-        Ge = np.vstack(rows)
-        he = np.concatenate([np.asarray(h, dtype=float), gv])
+        Ge = np.vstack([np.hstack([G, np.zeros((len(G), nv))]), np.hstack([-Jv, -np.eye(nv)])])
+        he = np.concatenate([h, gv])
         lbe = np.concatenate([lb, np.zeros(nv)])
         ube = np.concatenate([ub, np.full(nv, np.inf)])
-        x = qpsolvers.solve_qp(
-            sp.csc_matrix(Pe), ce, sp.csc_matrix(Ge), he, lb=lbe, ub=ube,
-            solver=self.elastic_solver, **solver_settings(self.elastic_solver),
-        )  # fmt: skip
+        x = self._qp(self.elastic_solver, Pe, ce, Ge, he, lb=lbe, ub=ube)
         return None if x is None else x[:nq]
 
     def solve_once(self, target, axis, q_prev, q_start=None) -> IkResult:
         """One QP iteration from ``q_start`` (default ``q_prev``)."""
-        import qpsolvers
-        import scipy.sparse as sp
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # qpsolvers' notes on unused settings
+            return self._solve_once(target, axis, q_prev, q_start)
 
+    def _solve_once(self, target, axis, q_prev, q_start) -> IkResult:
         t0 = time.perf_counter()
         o = self.options
         target = np.asarray(target, dtype=float)
         axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
         q = np.asarray(q_prev if q_start is None else q_start, dtype=float).copy()
         nq = self.robot.nq
-        kin = self.robot.casadi
-        n_nodes = self.robot.n_joints + 1
-        node_jac = _node_jacobian(kin, nq)
+        W = np.diag(self.weights + 1e-6)
         steps, msg = 0, "iteration cap reached"
         best = [math.inf]  # tip error per step: a solve that stops improving is stopped
-        settings = solver_settings(o.qp_solver)
+        shrink = 1.0  # of the tip step's trust radius, halved after an overshoot
+        e_last = math.inf
         while True:
-            nodes = self.robot.nodes(q)
-            warnings.filterwarnings("ignore", module="qpsolvers")
-            J = np.asarray(node_jac(q)).reshape(n_nodes, 3, nq)  # rows x0, y0, z0, x1, ...
-            e_p = target - nodes[-1]
-            e_pos, e_ax = self.errors(q, target, axis)
+            tip, prev, J_tip, J_prev, cone, J_cone = self._step_eval(q)
+            e_p = target - tip
+            e_pos = float(np.linalg.norm(e_p))
+            d = (tip - prev) / self.L
+            e_ax = math.acos(max(-1.0, min(1.0, float(d @ axis)))) if self.orientation else 0.0
             e_ok = e_pos <= o.position_tolerance and (
                 not self.orientation or e_ax <= o.axis_tolerance
             )
-            rows_A = [J[-1]]
-            rows_b = [e_p]
+            if e_pos > e_last:  # the linearisation overshot: a smaller step next
+                shrink *= 0.5
+            elif steps:
+                shrink = min(2.0 * shrink, 1.0)
+            e_last = e_pos
+            A, b = J_tip, e_p
             if self.orientation:
-                d = (nodes[-1] - nodes[-2]) / self.L
-                rows_A.append(0.5 * (J[-1] - J[-2]) / self.L)
-                rows_b.append(0.5 * (axis - d))
-            A = np.vstack(rows_A)
-            b = np.concatenate(rows_b)
+                A = np.vstack([J_tip, 0.5 * (J_tip - J_prev) / self.L])
+                b = np.concatenate([e_p, 0.5 * (axis - d)])
             # Levenberg-Marquardt damping weighted by W: small steps in the confined
             # region, vanishing as the task error does (the minimal-change objective is
             # carried by the warm start and this weighting)
             mu = 1e-3 * float(b @ b) + 1e-8
             P = A.T @ A + mu * np.diag(self.weights)
             c = -A.T @ b
-            G, h = [], []
-            for (ev, lo), (ia, ib) in zip(self._cones, self.pairs, strict=True):
-                value, jac = ev(q[ia], q[ib])
-                grad = np.zeros(nq)
-                grad[ia], grad[ib] = jac.reshape(-1)
-                G.append(-grad)
-                h.append(float(value[0]) - lo)
-            planes = self.mesh_planes(q)
-            g, Jg = self.clearance_jacobian(q, planes)
-            near = g < o.mesh_reach
+            G, h = -J_cone, cone - self.cone_lower
+            if self.n_clear:
+                g, Jg = self.clearance_jacobian(q, self.mesh_planes(q))
+            else:
+                g, Jg = np.zeros(0), np.zeros((0, nq))
             if e_ok and (not len(g) or g.min() >= -0.5 * CLEARANCE_PAD):
                 msg = f"converged in {steps} QP steps"
                 break
@@ -168,9 +181,10 @@ class QpIk(IkBase):
             steps += 1
             it = steps
             # rows that hold stay held, as velocity dampers; violated ones are elastic
-            hard = near & (g >= 0.0)
-            G += list(-Jg[hard])
-            h += list(o.damper_gain * g[hard])
+            hard = (g < o.mesh_reach) & (g >= 0.0)
+            if hard.any():
+                G = np.vstack([G, -Jg[hard]])
+                h = np.concatenate([h, o.damper_gain * g[hard]])
             viol = np.flatnonzero(g < 0.0)
             best.append(min(best[-1], e_pos))
             before = best[-STALL_STEPS - 1] if steps > STALL_STEPS else math.inf
@@ -180,25 +194,20 @@ class QpIk(IkBase):
                 break
             lb = np.maximum(self.lb - q, -o.step_limit)
             ub = np.minimum(self.ub - q, o.step_limit)
-            scale = min(1.0, 0.02 / max(float(np.linalg.norm(b[:3])), 1e-12))
+            # the tip moves at most tip_step, or as far as the nearest clearance row
+            # (unbounded without obstacles: full Gauss-Newton steps, as pink takes)
+            g_min = float(g.min()) if len(g) else math.inf
+            radius = max(shrink * max(o.tip_step, g_min), MIN_TIP_STEP)
+            scale = min(1.0, radius / max(float(np.linalg.norm(b[:3])), 1e-12))
             try:
                 dq = None
                 if not len(viol):
                     # minimal weighted step that does the (step-limited) task exactly, as
                     # equality rows; if the inequalities make that infeasible, the damped
                     # least squares
-                    Gm = sp.csc_matrix(np.array(G)) if G else None
-                    hv = np.array(h) if h else None
-                    dq = qpsolvers.solve_qp(
-                        sp.csc_matrix(np.diag(self.weights + 1e-6)), np.zeros(nq), Gm, hv,
-                        sp.csc_matrix(A), scale * b, lb=lb, ub=ub, solver=o.qp_solver,
-                        **settings,
-                    )  # fmt: skip
+                    dq = self._qp(o.qp_solver, W, np.zeros(nq), G, h, A, scale * b, lb, ub)
                     if dq is None or not np.all(np.isfinite(dq)):
-                        dq = qpsolvers.solve_qp(
-                            sp.csc_matrix(P), c, Gm, hv, lb=lb, ub=ub, solver=o.qp_solver,
-                            **settings,
-                        )  # fmt: skip
+                        dq = self._qp(o.qp_solver, P, c, G, h, lb=lb, ub=ub)
                 if dq is None or not np.all(np.isfinite(dq)):
                     # out of a collision (or the ordinary QPs failed: the backend of
                     # the elastic ones): the task towards the (step-limited) target
@@ -214,18 +223,6 @@ class QpIk(IkBase):
                 msg = f"stalled at step {it} (a constraint blocks the task)"
                 break
         return self.result(q, target, axis, steps, t0, f"QP IK: {msg}")
-
-
-def _node_jacobian(kin, nq: int) -> ca.Function:
-    """``q -> d vec_rowmajor(nodes) / dq`` (3 (N+1) x nq), built once per kinematics object
-    (kept on it, so it lives and dies with the robot)."""
-    fn = getattr(kin, "_node_jacobian", None)
-    if fn is None:
-        q = ca.SX.sym("q", nq)
-        nodes = kin.nodes_fn(q)
-        fn = ca.Function("node_jac", [q], [ca.jacobian(ca.vec(nodes.T), q)])
-        kin._node_jacobian = fn
-    return fn
 
 
 def solve_qp_scan(problem, options: ScanOptions, seed: int = 0):

@@ -306,30 +306,40 @@ def sample_configurations(
     heading: Sequence[float] = (1.0, 0.0, 0.0),
     base: Sequence[float] = (0.0, 0.0, 0.0),
     rng: np.random.Generator | int | None = None,
+    keep: Callable[[int, np.ndarray, np.ndarray], np.ndarray] | None = None,
+    tries: int = 30,
 ) -> np.ndarray:
     """Random valid configurations: every bend uniform on its cone (reachable targets).
 
     Each link direction is drawn uniformly (by area) from the spherical cap of half-angle
-    ``limit_j`` about the previous link direction (the heading for joint 1).
+    ``limit_j`` about the previous link direction (the heading for joint 1). With
+    ``keep``, the chains grow link by link through free space: a link that ``keep``
+    rejects is drawn again, up to ``tries`` times, then its chain is dropped.
 
     Parameters
     ----------
     n : int
-        Number of configurations.
+        Number of configurations (chains grown, with ``keep``).
     limits : (N,) array_like or float
         Per-joint bend limits [rad] (a float needs ``n_links``).
-    link_length : float
-        Link length ``L`` [m].
+    link_length : float or (N,) array_like
+        Link length ``L`` [m] (or one per link).
     n_links : int, optional
         ``N`` when ``limits`` is a scalar.
     heading, base : (3,) array_like
         Base heading (unit after normalisation) and base node ``P_0`` [m].
     rng : numpy Generator or seed, optional
+    keep : callable, optional
+        ``keep(j, a, b) -> (m,) bool``: whether link ``j`` from the nodes ``a`` to ``b``
+        ``(m, 3)`` [m] may stay (e.g. it keeps a clearance from the obstacles).
+    tries : int
+        Draws per link with ``keep`` (default 30).
 
     Returns
     -------
-    (n, N+1, 3) ndarray
-        Node positions [m].
+    (n', N+1, 3) ndarray
+        Node positions [m]; ``n' = n`` without ``keep``, else the chains that grew to
+        the end.
     """
     rng = np.random.default_rng(rng)
     lim = np.asarray(limits, dtype=float)
@@ -341,16 +351,30 @@ def sample_configurations(
     nodes = np.empty((int(n), lim.size + 1, 3))
     nodes[:, 0] = np.asarray(base, dtype=float)
     a = np.broadcast_to(h, (int(n), 3)).copy()
+    alive = np.ones(int(n), dtype=bool)
+    lengths = np.broadcast_to(np.asarray(link_length, dtype=float), lim.shape)
     for j, lj in enumerate(lim):
-        c = rng.uniform(math.cos(min(lj, math.pi)), 1.0, size=int(n))
-        phi = rng.uniform(0.0, 2.0 * math.pi, size=int(n))
-        s = np.sqrt(np.maximum(0.0, 1.0 - c * c))
-        e1, e2 = _perp_basis(a)
-        u = c[:, None] * a + (s * np.cos(phi))[:, None] * e1 + (s * np.sin(phi))[:, None] * e2
-        u /= np.linalg.norm(u, axis=1, keepdims=True)
-        nodes[:, j + 1] = nodes[:, j] + link_length * u
-        a = u
-    return nodes
+        todo = alive.copy()
+        for _ in range(tries if keep is not None else 1):
+            idx = np.flatnonzero(todo)
+            if not len(idx):
+                break
+            m = len(idx)
+            c = rng.uniform(math.cos(min(lj, math.pi)), 1.0, size=m)
+            phi = rng.uniform(0.0, 2.0 * math.pi, size=m)
+            s = np.sqrt(np.maximum(0.0, 1.0 - c * c))
+            e1, e2 = _perp_basis(a[idx])
+            u = c[:, None] * a[idx] + (s * np.cos(phi))[:, None] * e1
+            u += (s * np.sin(phi))[:, None] * e2
+            u /= np.linalg.norm(u, axis=1, keepdims=True)
+            end = nodes[idx, j] + lengths[j] * u
+            ok = np.ones(m, dtype=bool) if keep is None else np.asarray(keep(j, nodes[idx, j], end))
+            acc = idx[ok]
+            nodes[acc, j + 1] = end[ok]
+            a[acc] = u[ok]
+            todo[acc] = False
+        alive &= ~todo
+    return nodes[alive]
 
 
 # ------------------------------------------------------------ input checking
