@@ -247,6 +247,7 @@ PHASES = (
     ("build_s", "build"),
     ("reference_s", "reference"),
     ("warm_start_s", "warm start"),
+    ("seeds_s", "restart seeds"),
     ("solve_s", "solve"),
     ("certify_s", "certify"),
 )
@@ -259,6 +260,8 @@ def format_timings(timings: dict) -> str:
     for key, label in PHASES:
         v = timings.get(key)
         if isinstance(v, int | float):
+            if key == "seeds_s" and v == 0:
+                continue  # drawn in an earlier run of the same solver, or never needed
             text = f"{label} {v * 1000:.0f} ms"
             if key == "build_s" and v == 0:
                 text += " (cached)"
@@ -415,7 +418,7 @@ def _cmd_view(args) -> int:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise BadInputError(f"not a hrm-opt JSON result ({exc})", source=f) from None
     timed = None
-    if args.animate:
+    if args.animate and problem.task.kind != "reach":  # reach: steps through its targets
         ok = [r for r in results if r.success]
         if not ok:
             raise BadInputError("needs a successful --result to animate", field="--animate")

@@ -6,8 +6,9 @@ geometry, in the arm colour :data:`ARM_COLOR`) — and adds results: the referen
 each method's node polyline in its own colour under ``methods/<name>`` (the scene tree
 in the browser is the legend), the 3DSE of selected corners and the virtual guiding
 pipeline as translucent meshes, the certifier's closest point pair, a scan's camera
-poses and axes, and an animation of a timed trajectory (meshcat's animation API; the
-platform moves with the arm).
+poses and axes, a reach task's targets (green: reached, red: missed) with an animation
+that steps through the configuration of each target, and an animation of a timed
+trajectory (meshcat's animation API; the platform moves with the arm).
 
 ``SceneView(...).save_html(path)`` writes a self-contained HTML file that needs no
 server: geometry is sent once, the animation is sampled at ``fps`` frames per second
@@ -27,6 +28,8 @@ __all__ = ["SceneView", "ARM_COLOR", "view_results"]
 
 #: colour of the arm's links (the browser test looks for it)
 ARM_COLOR = (0.95, 0.55, 0.05)
+#: reach targets: reached (certified), missed, no result
+TARGET_REACHED, TARGET_MISSED, TARGET_PLAIN = 0x2CA02C, 0xD62728, 0x7F7F7F
 OBSTACLE_COLOR = 0x8C9AA8
 
 
@@ -164,7 +167,8 @@ class SceneView:
 
         color = _color(result.method)
         base = f"methods/{result.method}"
-        if getattr(self.problem.task, "kind", "") == "scan":
+        kind = getattr(self.problem.task, "kind", "")
+        if kind == "scan":
             path = self.problem.task.path
             self.add_polyline(f"{base}/scan_path", path.positions, color)
             axes = np.asarray(path.axes)
@@ -174,6 +178,8 @@ class SceneView:
             self.vis[base]["camera_axes"].set_object(
                 g.LineSegments(g.PointsGeometry(seg), g.LineBasicMaterial(color=0x000000))
             )
+        elif kind == "reach":
+            self.add_targets(result, name=f"{base}/targets")
         elif result.nodes is not None:
             self.add_polyline(base, result.nodes, color)
         if result.reference is not None and len(result.reference) > 1:
@@ -195,6 +201,60 @@ class SceneView:
             first = np.asarray(result.q[0], dtype=float)
             if np.all(np.isfinite(first)):
                 self.show(first)
+
+    def add_targets(self, result=None, name: str = "targets") -> None:
+        """A reach task's targets as small spheres under ``name``/``t<k>`` (one node per
+        target, so the scene tree lists them): green where ``result`` reached the target
+        (certified), red where not, grey without a result; with axes, a short line along
+        each target's axis."""
+        import meshcat.geometry as g
+
+        task = self.problem.task
+        targets = np.asarray(task.targets, dtype=float)
+        points = list(result.points) if result is not None and result.points else []
+        for k, t in enumerate(targets):
+            if k < len(points):
+                c = TARGET_REACHED if points[k].success else TARGET_MISSED
+            else:
+                c = TARGET_PLAIN
+            node = self.vis[name][f"t{k}"]
+            node.set_object(g.Sphere(0.008), g.MeshLambertMaterial(color=c))
+            node.set_transform(_translation(t))
+        if task.axes is not None:
+            axes = np.asarray(task.axes, dtype=float)
+            seg = np.empty((3, 2 * len(axes)))
+            seg[:, 0::2] = targets.T
+            seg[:, 1::2] = (targets - 0.04 * axes).T  # the tool arrives along its axis
+            self.vis[name]["axes"].set_object(
+                g.LineSegments(g.PointsGeometry(seg), g.LineBasicMaterial(color=0x000000))
+            )
+
+    def step_through(self, qs, seconds: float = 1.0, fps: float = 10.0) -> int:
+        """An animation that shows the configurations ``qs`` one after another, each held
+        ``seconds`` [s] (a reach result: one per target; NaN rows, the targets not
+        solved, are skipped), so the animation's time slider steps through them; a
+        marker ring (``"current_target"``) moves to the target shown. Returns the
+        number of configurations shown."""
+        qs = np.asarray(qs, dtype=float)
+        shown = [k for k in range(len(qs)) if np.all(np.isfinite(qs[k]))]
+        if not shown:
+            return 0
+        t = np.repeat(np.arange(len(shown), dtype=float) * seconds, 2)
+        t[1::2] += seconds - 1.0 / fps
+        q = np.repeat(qs[shown], 2, axis=0)
+        marks = None
+        if getattr(self.problem.task, "kind", "") == "reach":
+            import meshcat.geometry as g
+
+            targets = np.asarray(self.problem.task.targets, dtype=float)
+            ring = self.vis["current_target"]
+            ring.set_object(
+                g.Sphere(0.016),
+                g.MeshLambertMaterial(color=0xFFD700, opacity=0.45, transparent=True),
+            )
+            marks = ("current_target", np.repeat(targets[shown], 2, axis=0))
+        self.animate(t, q, fps=fps, follow=marks)
+        return len(shown)
 
     def add_envelopes(self, nodes, corners, name: str = "3dse", opacity: float = 0.35) -> None:
         """Translucent 3DSE meshes of the given corners ``T_i`` of a node path."""
@@ -234,8 +294,10 @@ class SceneView:
             node.set_object(g.Cylinder(length, radius), mat)
             node.set_transform(_segment_transform(a, b))
 
-    def animate(self, t, q, fps: float = 10.0) -> int:
-        """Animate the robot along a timed trajectory ``(t [s], q)``; returns the frames."""
+    def animate(self, t, q, fps: float = 10.0, follow=None) -> int:
+        """Animate the robot along a timed trajectory ``(t [s], q)``; returns the frames.
+        ``follow = (node name, (len(t), 3) positions [m])`` moves that scene node along
+        (piecewise constant between the samples)."""
         import meshcat.animation as ma
         import pinocchio as pin
 
@@ -254,6 +316,9 @@ class SceneView:
                     path = viz.getViewerNodeName(go, pin.GeometryType.VISUAL)
                     M = gd.oMg[gi].homogeneous
                     frame[path].set_transform(M)
+                if follow is not None:
+                    i = int(np.searchsorted(t, tk, side="right")) - 1
+                    frame[follow[0]].set_transform(_translation(follow[1][max(i, 0)]))
         self.vis.set_animation(anim, play=False)
         return len(frames)
 
@@ -320,4 +385,10 @@ def view_results(problem, results=(), timed=None, corners=None, pipeline_radius=
         view.add_pipeline(ref, pipeline_radius)
     if timed is not None and timed.success:
         view.animate(timed.t, timed.q)
+    elif problem.task.kind == "reach":
+        shown = next((r for r in results if r.q is not None and len(r.q)), None)
+        if shown is None:
+            view.add_targets()
+        else:  # one configuration per target, a second each, on the time slider
+            view.step_through(shown.q)
     return view

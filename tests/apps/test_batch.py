@@ -377,8 +377,8 @@ def test_a_reach_problem_is_stored_and_reported(tmp_path, capsys):
             assert row["status"] == "success", row["message"]
             assert row["min_clearance_m"] >= 0.005
             result = Result.from_dict(store.result(row["id"]))
-            assert len(result.points) == 10 and all(p.success for p in result.points)
-            assert result.q.shape == (10, 16)
+            assert len(result.points) == 50 and all(p.success for p in result.points)
+            assert result.q.shape == (50, 16)
     capsys.readouterr()
     assert main("report", db) == 0
     out = capsys.readouterr().out

@@ -73,3 +73,83 @@ def test_scene_renders_in_chromium(html, tmp_path):
     n = _orange_pixels(png)
     print(f"\narm-coloured pixels in the 800x600 screenshot: {n}")
     assert n > 2000, "the arm is not visible: the scene did not render"
+
+
+REACH = """
+name = "r"
+[robot]
+urdf = "models/urdf/hrm16.urdf"
+[[obstacles]]
+type = "cylinder"
+name = "post"
+center = [0.55, 0.22, 0.0]
+axis = [0, 0, 1]
+radius = 0.03
+length = 0.6
+[task]
+kind = "reach"
+targets = [[0.85, 0.1, 0.1], [0.8, -0.2, 0.0], [3.0, 0.0, 0.0]]
+"""
+
+
+def _green_pixels(png) -> int:
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(png)[..., :3]
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return int(np.sum((g > 0.45) & (g > r + 0.2) & (g > b + 0.2)))
+
+
+def _commands(html: str) -> list[dict]:
+    """The meshcat commands a static page replays (base64 msgpack blobs)."""
+    import base64
+    import re
+
+    import umsgpack
+
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def test_a_reach_result_shows_its_targets_and_steps_through_them(tmp_path):
+    """Every target is a node of the scene (reached green, the unreachable one red) and
+    the animation holds one configuration per reached target, with the marker on its
+    target; rendered by Chromium, the targets show."""
+    from hrm_opt.apps.viewer import TARGET_MISSED, TARGET_REACHED
+    from hrm_opt.problem.problem import parse_problem
+
+    p = parse_problem(REACH, source="r.toml")
+    r = solve(p, "qp")
+    assert [pt.success for pt in r.points] == [True, True, False]
+    view = view_results(p, [r])
+    cmds = _commands(view.html())
+    colors = {
+        c["path"].rsplit("/", 1)[-1]: c["object"]["materials"][0]["color"]
+        for c in cmds
+        if c["type"] == "set_object" and "/targets/" in c["path"]
+    }
+    assert colors == {"t0": TARGET_REACHED, "t1": TARGET_REACHED, "t2": TARGET_MISSED}
+    anim = [c for c in cmds if c["type"] == "set_animation"]
+    assert len(anim) == 1
+    clips = {a["path"]: a["clip"] for a in anim[0]["animations"]}
+    marker = next(v for k, v in clips.items() if k.endswith("current_target"))
+    track = next(t for t in marker["tracks"] if t["name"] == ".position")
+    seen = {tuple(np.round(k["value"], 6)) for k in track["keys"]}
+    assert seen == {tuple(np.round(t, 6)) for t in p.task.targets[:2]}
+    f = tmp_path / "reach.html"
+    view_results(p, [r]).save_html(f)
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
+    png = tmp_path / "reach.png"
+    cmd = [
+        exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-quic",
+        "--no-first-run", "--disable-component-update", "--disable-sync",
+        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=800,600",
+        "--virtual-time-budget=5000", f"--screenshot={png}", f.as_uri(),
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert png.exists(), proc.stderr[-2000:]
+    assert _orange_pixels(png) > 2000, "the arm is not visible"
+    assert _green_pixels(png) > 20, "the reached targets are not visible"

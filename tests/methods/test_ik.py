@@ -204,3 +204,13 @@ def test_table_iii_rows(robot):
         assert row["time_median_ms"] * math.ceil(n / 2) <= wall_ms, (method, row, wall_ms)
     with pytest.raises(ValueError):
         table_iii("magic", n_targets=1)
+
+
+def test_qp_takes_full_steps_without_obstacles():
+    """Without obstacles nothing limits the tip step (only the joint step limit and the
+    cones): Gauss-Newton converges in a handful of QP steps, as pink does (4-5 on these
+    targets); with the 20 mm cap of every step it took 19-20."""
+    rows = table_iii("qp", n_targets=20, tolerances=(1e-3, 1e-6), limits_deg=(60,))
+    for row in rows:
+        assert row["success_rate"] == 1.0
+        assert row["iterations_median"] <= 8, row

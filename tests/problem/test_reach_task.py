@@ -38,10 +38,10 @@ def test_reach_rows_loads():
     p = load_problem("reach_rows")
     task = p.task
     assert isinstance(task, ReachTask) and task.kind == "reach"
-    assert task.targets.shape == (10, 3) and task.axes is None and not task.orientation
+    assert task.targets.shape == (50, 3) and task.axes is None and not task.orientation
     assert task.margin == 0.005 and task.tolerance == 0.001 and not task.sequence
     assert np.array_equal(task.start, p.robot.neutral())
-    assert task.infeasible == ("",) * 10
+    assert task.infeasible == ("",) * 50
     assert not p.robot.has_platform
 
 

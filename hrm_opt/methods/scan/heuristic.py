@@ -16,6 +16,7 @@ import numpy as np
 from hrm_opt.constraints.corner_clearance import SceneClearance
 from hrm_opt.methods.registry import register_method
 from hrm_opt.methods.scan.runner import ScanOptions, run_scan
+from hrm_opt.methods.scan.seeds import SeedSet, solve_with_restarts
 
 __all__ = ["HeuristicScan", "solve_heuristic"]
 
@@ -52,6 +53,19 @@ class HeuristicScan:
         self.build_time_s = time.perf_counter() - t0
         base = robot.base_placement()
         self.heading = np.asarray(base.rotation)[:, 0]
+        self.restarts = options.restarts
+        analytic = [o for o in problem.scene.obstacles if o.kind != "mesh"]
+        #: restart seeds (:class:`~hrm_opt.methods.scan.seeds.SeedSet`), as the IKs'
+        self.seed_set = SeedSet(
+            robot, analytic, robot.link_radius + self.margin, self.limits,
+            robot.lower_limits, robot.upper_limits, samples=options.seed_samples,
+            link_samples=options.link_samples,
+        )  # fmt: skip
+
+    @property
+    def seeds_time_s(self) -> float:
+        """Time spent drawing the restart seeds [s] (once per solver)."""
+        return self.seed_set.time_s
 
     def collides(self, nodes) -> bool:
         """True when some corner's 3DSE (the straight arm behind the base along the
@@ -61,12 +75,24 @@ class HeuristicScan:
         return c.value < self.margin
 
     def solve(self, target, axis, q_prev):
+        """Reach ``target`` [m] from ``q_prev`` (a colliding one included); after a failure
+        up to ``restarts`` more solves from the seeds nearest the target that pass the
+        3DSE check (:func:`~hrm_opt.methods.scan.seeds.solve_with_restarts`)."""
+
+        def free(q) -> bool:  # a start the serpentine update accepts
+            return not (self.check and self.collides(self.robot.nodes(q)))
+
+        return solve_with_restarts(self.solve_once, self.seed_set, self.restarts, target,
+                                   axis, q_prev, accept=free)  # fmt: skip
+
+    def solve_once(self, target, axis, q_prev, q_start=None):
+        """One serpentine solve from ``q_start`` (default ``q_prev``)."""
         from hrm_opt.methods.scan.ik import IkResult
         from hrm_opt.methods.scan.serpentine import serpentine_ik
 
         t0 = time.perf_counter()
         robot = self.robot
-        nodes0 = robot.nodes(q_prev)
+        nodes0 = robot.nodes(q_prev if q_start is None else q_start)
         res = serpentine_ik(
             nodes0,
             target,

@@ -40,13 +40,9 @@ import coal
 import numpy as np
 
 from hrm_opt.constants import CLEARANCE_MARGIN
-from hrm_opt.constraints.ik_rows import (
-    LinkClearance,
-    PlaneClearance,
-    between_samples,
-    link_points,
-)
+from hrm_opt.constraints.ik_rows import LinkClearance, PlaneClearance, link_points
 from hrm_opt.constraints.numeric import Evaluator
+from hrm_opt.methods.scan.seeds import SeedSet, solve_with_restarts
 from hrm_opt.ranges import MAX_MARGIN, check_ranges, option
 from hrm_opt.result import Status
 
@@ -220,102 +216,30 @@ class IkBase:
         self.n_clear = int(g.shape[0])
         self._clear_value = None
         self._clear_jacobian = None
-        self._seeds = None
-        #: time spent drawing the seeds [s] (once per solver; build time, not a solve's)
-        self.seeds_time_s = 0.0
+        #: collision-free restart seeds (:class:`~hrm_opt.methods.scan.seeds.SeedSet`),
+        #: drawn at the first failure: ``seed_samples`` chains keeping the rows' clearance
+        #: from the analytic obstacles, the base where the bounds hold it
+        self.seed_set = SeedSet(
+            robot, [problem.scene.obstacles[i] for i in self.analytic],
+            self.r + options.margin + CLEARANCE_PAD, self.limits, self.lb, self.ub,
+            samples=options.seed_samples, link_samples=options.link_samples,
+        )  # fmt: skip
 
     def solve(self, target, axis, q_prev) -> IkResult:
         """Reach ``target`` [m] (and the unit camera ``axis``) from ``q_prev`` [rad] with
         the least weighted joint change; after a failure up to ``restarts`` more solves
-        from the seeds nearest the target (:meth:`seeds`). Iterations and time are those
-        of all attempts (drawing the seeds, once, is :attr:`seeds_time_s`)."""
-        t0 = time.perf_counter()
-        r = self.solve_once(target, axis, q_prev)
-        if r.success or not self.options.restarts:
-            return r
-        iterations = r.iterations
-        drawn = self.seeds_time_s
-        tips, seeds = self.seeds()
-        t0 += self.seeds_time_s - drawn
-        order = np.argsort(np.linalg.norm(tips - np.asarray(target, float), axis=1))
-        for k, i in enumerate(order[: self.options.restarts]):
-            rk = self.solve_once(target, axis, q_prev, seeds[i])
-            iterations += rk.iterations
-            if rk.success or k == len(order) - 1 or k == self.options.restarts - 1:
-                rk.message += f" (restart {k + 1} from a seed; first: {r.message})"
-                r = rk
-            if rk.success:
-                break
-        r.iterations = iterations
-        r.time_s = time.perf_counter() - t0
-        return r
+        from the seeds nearest the target (:attr:`seed_set`,
+        :func:`~hrm_opt.methods.scan.seeds.solve_with_restarts`), the joint change still
+        measured from ``q_prev``."""
+        return solve_with_restarts(
+            self.solve_once, self.seed_set, self.options.restarts, target, axis, q_prev
+        )
 
-    def seeds(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(tips (S, 3) [m], configurations (S, nq) [rad])``: collision-free seed
-        configurations, drawn once, on first use (:attr:`seeds_time_s`).
-
-        :class:`IkOptions` ``seed_samples`` chains are grown link by link from the base
-        (:func:`~hrm_opt.methods.scan.serpentine.sample_configurations`): each link's
-        direction uniform in its joint's bend cone, drawn again while the link's sample
-        points break the analytic obstacles' clearance rows (the bound between samples
-        included), so the seeds reach through gaps that uniformly drawn configurations
-        almost never do. Chains outside the per-axis joint limits are dropped. Meshes
-        are not checked: a seed is a start, the solve from it holds every row. A
-        platform stays where the solver's bounds hold it (:func:`pin`-ned: ``lb = ub``),
-        else at its neutral coordinates.
-        """
-        if self._seeds is None:
-            from hrm_opt.methods.scan.serpentine import sample_configurations
-
-            t0 = time.perf_counter()
-            robot = self.robot
-            base_q = np.where(
-                self.lb == self.ub, self.lb, np.clip(robot.neutral(), self.lb, self.ub)
-            )
-            for uj in robot.joints:
-                base_q[list(uj.q_index)] = 0.0
-            straight = robot.nodes(base_q)
-            heading = straight[1] - straight[0]
-            scene = self.problem.scene
-            obstacles = [scene.obstacles[i] for i in self.analytic]
-            o_lo, o_hi = scene.aabb_lower[self.analytic], scene.aabb_upper[self.analytic]
-            t = np.linspace(0.0, 1.0, self.options.link_samples)
-            clear = self.r + self.options.margin + CLEARANCE_PAD
-            lengths = robot.link_lengths
-
-            def free(j, a, b):
-                need = between_samples(clear, lengths[j] / (len(t) - 1))
-                pts = a[:, None] * (1 - t)[None, :, None] + b[:, None] * t[None, :, None]
-                lo, hi = np.minimum(a, b) - need, np.maximum(a, b) + need
-                ok = np.ones(len(a), dtype=bool)
-                # links whose box meets an obstacle's box
-                meets = np.all((lo[:, None] <= o_hi[None]) & (hi[:, None] >= o_lo[None]), axis=2)
-                for k in np.flatnonzero(meets.any(axis=0)):
-                    o = obstacles[k]
-                    near = np.flatnonzero(meets[:, k] & ok)
-                    if len(near):
-                        sd = o.signed_distance(pts[near].reshape(-1, 3)).reshape(len(near), -1)
-                        ok[near] = (sd >= need).all(axis=1)
-                return ok
-
-            nodes = sample_configurations(
-                self.options.seed_samples,
-                np.minimum(self.limits, [uj.max_bend for uj in robot.joints]),
-                lengths, heading=heading, base=straight[0], rng=0,
-                keep=free if obstacles else None,
-            )  # fmt: skip
-            if len(nodes):
-                yaw = 0.0
-                if robot.has_platform:
-                    yaw = float(base_q[robot.model.joints[robot.platform_joint_ids[1]].idx_q])
-                Q = robot.q_from_nodes_batch(nodes, yaw=yaw, tol=1e-6)
-                inside = np.all((Q >= self.lb - 1e-12) & (Q <= self.ub + 1e-12), axis=1)
-                nodes, Q = nodes[inside], Q[inside]
-            else:
-                Q = np.zeros((0, robot.nq))
-            self._seeds = (nodes[:, -1].copy(), Q)
-            self.seeds_time_s = time.perf_counter() - t0
-        return self._seeds
+    @property
+    def seeds_time_s(self) -> float:
+        """Time spent drawing the restart seeds [s] (once per solver; build time, not a
+        solve's)."""
+        return self.seed_set.time_s
 
     def solve_once(self, target, axis, q_prev, q_start=None) -> IkResult:  # pragma: no cover
         """One solve from ``q_start`` (default ``q_prev``); see the methods."""

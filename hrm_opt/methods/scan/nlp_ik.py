@@ -23,9 +23,9 @@ class NlpIk(IkBase):
     """IPOPT on the IK problem of the module docstring (built once, solved per point)."""
 
     def __init__(self, problem, options: IkOptions | None = None, **task):
+        t_build = time.perf_counter()  # build_time_s: everything up to the first solve
         options = options or IkOptions()
         super().__init__(problem, options, **task)
-        t0 = time.perf_counter()
         q, nodes = self._q, self._nodes
         nq = self.robot.nq
         target = ca.SX.sym("p", 3)
@@ -69,7 +69,7 @@ class NlpIk(IkBase):
                 },
             },
         )
-        self.build_time_s = time.perf_counter() - t0
+        self.build_time_s = time.perf_counter() - t_build
 
     def solve_once(self, target, axis, q_prev, q_start=None) -> IkResult:
         """One IPOPT solve from ``q_start`` (default ``q_prev``), the joint change measured

@@ -42,6 +42,7 @@ class QpIk(IkBase):
     """Differential IK through qpsolvers (pink style); see the module docstring."""
 
     def __init__(self, problem, options: IkOptions | None = None, **task):
+        t_build = time.perf_counter()  # build_time_s: everything up to the first solve
         options = options or IkOptions()
         super().__init__(problem, options, **task)
         import qpsolvers
@@ -58,9 +59,8 @@ class QpIk(IkBase):
                     field=field,
                 )
         self.elastic_solver = elastic
-        t0 = time.perf_counter()
         self._step_eval = Evaluator(self._step_function())
-        self.build_time_s = time.perf_counter() - t0
+        self.build_time_s = time.perf_counter() - t_build
 
     def _step_function(self) -> ca.Function:
         """``q -> (tip, previous node [m], their Jacobians (3, nq) [m/rad], cone rows
