@@ -234,6 +234,18 @@ def test_a_reach_result_is_not_timed():
     assert timed.status == Status.FAILED and "one configuration per target" in timed.message
 
 
+@pytest.mark.parametrize("method", ["qp", "nlp"])
+def test_the_point_time_limit_ends_a_target_as_a_failure(method):
+    """A time limit too short for any solve: every target ends FAILED with the limit in
+    its message (the QP steps, IPOPT and the restarts all stop), nothing raises."""
+    p = _problem(TARGETS)
+    r = solve(p, method, options={"point_time_limit": 1e-4})
+    assert r.status == Status.FAILED
+    assert [pt.status for pt in r.points] == [Status.FAILED] * 3
+    for pt in r.points:
+        assert "time limit" in pt.message.lower() or "walltime" in pt.message.lower(), pt.message
+
+
 @pytest.mark.slow
 def test_no_reported_success_without_the_margin_over_200_targets():
     """Four generated rows problems (50 targets each, the straight start through a post):

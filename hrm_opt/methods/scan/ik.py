@@ -100,6 +100,10 @@ class IkOptions:
         After a failed solve, up to this many more, each from one of the seed
         configurations (below) whose tips are nearest the target (the joint change still
         measured from the given start). Default 16; range [0, 100].
+    point_time_limit : float
+        Wall time of one point (target) with its restarts [s]: no restart starts after
+        it, the QP steps and IPOPT stop at it, and the point fails with the limit named
+        in its message. Default 10; range (0, 3600] s.
     seed_samples : int
         Random configurations (uniform in the joint limits, fixed seed) drawn once per
         solver, the first time a restart is needed; those the analytic obstacles'
@@ -120,6 +124,7 @@ class IkOptions:
     step_limit: float = option(0.2, gt=0.0, le=math.pi, unit="rad")
     tip_step: float = option(0.02, ge=1e-3, le=10.0, unit="m")
     restarts: int = option(16, ge=0, le=100)
+    point_time_limit: float = option(10.0, gt=0.0, le=3600.0, unit="s")
     seed_samples: int = option(20000, ge=1, le=1000000)
 
     def __post_init__(self) -> None:
@@ -232,8 +237,9 @@ class IkBase:
         :func:`~hrm_opt.methods.scan.seeds.solve_with_restarts`), the joint change still
         measured from ``q_prev``."""
         return solve_with_restarts(
-            self.solve_once, self.seed_set, self.options.restarts, target, axis, q_prev
-        )
+            self.solve_once, self.seed_set, self.options.restarts, target, axis, q_prev,
+            time_limit=self.options.point_time_limit,
+        )  # fmt: skip
 
     @property
     def seeds_time_s(self) -> float:

@@ -64,6 +64,7 @@ class NlpIk(IkBase):
                     "print_level": 0,
                     "sb": "yes",
                     "max_iter": int(options.max_iterations),
+                    "max_wall_time": float(options.point_time_limit),
                     "tol": 1e-8,
                     "constr_viol_tol": 1e-7,
                 },

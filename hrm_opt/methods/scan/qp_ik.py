@@ -178,6 +178,9 @@ class QpIk(IkBase):
                 break
             if steps == o.max_iterations:
                 break
+            if time.perf_counter() - t0 >= o.point_time_limit:
+                msg = f"point time limit {o.point_time_limit:g} s reached at step {steps}"
+                break
             steps += 1
             it = steps
             # rows that hold stay held, as velocity dampers; violated ones are elastic

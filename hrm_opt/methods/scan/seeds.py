@@ -17,6 +17,7 @@ method went from 14-50 to 50 of 50 targets per problem).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -131,10 +132,11 @@ class SeedSet:
 
 
 def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis, q_prev,
-                        accept=None):  # fmt: skip
+                        accept=None, time_limit: float = math.inf):  # fmt: skip
     """``solve_once(target, axis, q_prev, q_start)`` from ``q_prev``, then, after a
     failure, from up to ``restarts`` seeds nearest the target (those ``accept(q)``
-    passes, if given: :meth:`SeedSet.nearest`) until one succeeds.
+    passes, if given: :meth:`SeedSet.nearest`) until one succeeds; no restart starts
+    once ``time_limit`` [s] has passed since the start (drawing the seeds not counted).
 
     Returns
     -------
@@ -152,6 +154,9 @@ def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis,
     starts = seeds.nearest(target, restarts, accept)
     t0 += seeds.time_s - drawn
     for k, q_start in enumerate(starts):
+        if time.perf_counter() - t0 >= time_limit:
+            r.message += f" (point time limit {time_limit:g} s reached after {k} restart(s))"
+            break
         rk = solve_once(target, axis, q_prev, q_start)
         iterations += rk.iterations
         if rk.success or k == len(starts) - 1:
