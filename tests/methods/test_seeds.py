@@ -52,17 +52,16 @@ def test_seeds_keep_the_margin_by_the_certifier(rows):
     assert np.sum(tips[:, 0] > rows.task.targets[:, 0].min()) > 20
 
 
-def test_nearest_seeds_come_nearest_first_and_accept_filters(rows):
+def test_nearest_seeds_come_nearest_first(rows):
     robot = rows.robot
     seeds = SeedSet(robot, rows.scene.obstacles, robot.link_radius, robot.max_bend,
                     robot.lower_limits, robot.upper_limits, samples=500)  # fmt: skip
     tips, Q = seeds.draw()
     target = rows.task.targets[0]
-    near = seeds.nearest(target, 5)
-    d = [np.linalg.norm(robot.nodes(q)[-1] - target) for q in near]
+    near = seeds.nearest(target)
+    assert near.shape == Q.shape
+    d = [np.linalg.norm(robot.nodes(q)[-1] - target) for q in near[:20]]
     assert d == sorted(d) and d[0] == pytest.approx(np.min(np.linalg.norm(tips - target, axis=1)))
-    odd = seeds.nearest(target, 5, accept=lambda q: False)
-    assert odd.shape == (0, robot.nq)
 
 
 def _outcome(ok, q, n=3, msg="m"):
@@ -89,3 +88,13 @@ def test_restarts_stop_at_the_first_success_and_say_so(rows):
     r = solve_with_restarts(once, seeds, 0, rows.task.targets[0], np.array([1.0, 0, 0]),
                             robot.neutral())  # fmt: skip
     assert not r.success and len(starts) == 1
+    # a start check that refuses every seed: no restart, and the message says why
+    starts.clear()
+    r = solve_with_restarts(once, seeds, 8, rows.task.targets[0], np.array([1.0, 0, 0]),
+                            robot.neutral(), accept=lambda q: False)  # fmt: skip
+    assert not r.success and len(starts) == 1 and "no seed" in r.message
+    # a spent time limit: no restart either
+    starts.clear()
+    r = solve_with_restarts(once, seeds, 8, rows.task.targets[0], np.array([1.0, 0, 0]),
+                            robot.neutral(), time_limit=0.0)  # fmt: skip
+    assert not r.success and len(starts) == 1 and "time limit" in r.message

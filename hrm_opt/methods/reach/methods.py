@@ -52,7 +52,8 @@ def _heuristic(problem, options: ReachOptions):
                             field="robot")  # fmt: skip
     task = solver_task(problem)
     opts = dataclasses.replace(options, margin=options.reach_ik_options(problem.task).margin)
-    return HeuristicScan(problem, opts, limits=task["limits"], orientation=task["orientation"])
+    return HeuristicScan(problem, opts, limits=task["limits"], orientation=task["orientation"],
+                         restarts=options.restarts)  # fmt: skip
 
 
 class FirstSuccess:

@@ -32,9 +32,14 @@ class HeuristicScan:
         Per-joint bend limits [rad] (default: the scan task's regional limits).
     orientation : bool, optional
         Hold the axis (default: the task's ``orientation``).
+    restarts : int
+        After a failed point, up to this many more solves from collision-free seeds
+        (default 0: the paper's method, each point from the previous configuration; the
+        reach method passes its ``restarts`` option, so a colliding start works).
     """
 
-    def __init__(self, problem, options: ScanOptions, *, limits=None, orientation=None):
+    def __init__(self, problem, options: ScanOptions, *, limits=None, orientation=None,
+                 restarts: int = 0):  # fmt: skip
         from hrm_opt.methods.scan.serpentine import SerpentineOptions
 
         self.problem = problem
@@ -53,7 +58,8 @@ class HeuristicScan:
         self.build_time_s = time.perf_counter() - t0
         base = robot.base_placement()
         self.heading = np.asarray(base.rotation)[:, 0]
-        self.restarts = options.restarts
+        self.restarts = int(restarts)
+        self.point_time_limit = options.point_time_limit
         analytic = [o for o in problem.scene.obstacles if o.kind != "mesh"]
         #: restart seeds (:class:`~hrm_opt.methods.scan.seeds.SeedSet`), as the IKs'
         self.seed_set = SeedSet(
@@ -83,7 +89,8 @@ class HeuristicScan:
             return not (self.check and self.collides(self.robot.nodes(q)))
 
         return solve_with_restarts(self.solve_once, self.seed_set, self.restarts, target,
-                                   axis, q_prev, accept=free)  # fmt: skip
+                                   axis, q_prev, accept=free,
+                                   time_limit=self.point_time_limit)  # fmt: skip
 
     def solve_once(self, target, axis, q_prev, q_start=None):
         """One serpentine solve from ``q_start`` (default ``q_prev``)."""

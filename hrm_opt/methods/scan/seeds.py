@@ -72,20 +72,10 @@ class SeedSet:
             self.time_s = time.perf_counter() - t0
         return self._drawn
 
-    def nearest(self, target, k: int, accept=None, look: int = 200) -> np.ndarray:
-        """The ``(<= k, nq)`` seeds whose tips are nearest ``target`` [m], nearest first;
-        with ``accept(q) -> bool``, only accepted ones among the ``look`` nearest."""
+    def nearest(self, target) -> np.ndarray:
+        """All seeds ``(S, nq)``, their tips nearest ``target`` [m] first."""
         tips, Q = self.draw()
-        order = np.argsort(np.linalg.norm(tips - np.asarray(target, float), axis=1))
-        if accept is None:
-            return Q[order[:k]]
-        out = []
-        for i in order[:look]:
-            if accept(Q[i]):
-                out.append(Q[i])
-                if len(out) == k:
-                    break
-        return np.array(out).reshape(-1, Q.shape[1])
+        return Q[np.argsort(np.linalg.norm(tips - np.asarray(target, float), axis=1))]
 
     def _draw(self):
         from hrm_opt.methods.scan.serpentine import sample_configurations
@@ -134,9 +124,10 @@ class SeedSet:
 def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis, q_prev,
                         accept=None, time_limit: float = math.inf):  # fmt: skip
     """``solve_once(target, axis, q_prev, q_start)`` from ``q_prev``, then, after a
-    failure, from up to ``restarts`` seeds nearest the target (those ``accept(q)``
-    passes, if given: :meth:`SeedSet.nearest`) until one succeeds; no restart starts
-    once ``time_limit`` [s] has passed since the start (drawing the seeds not counted).
+    failure, from up to ``restarts`` seeds nearest the target (with ``accept(q) ->
+    bool``, only accepted ones, looked for among the ``4 restarts`` nearest) until one
+    succeeds; no restart (nor acceptance check) starts once ``time_limit`` [s] has
+    passed since the start (drawing the seeds not counted).
 
     Returns
     -------
@@ -149,21 +140,27 @@ def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis,
     r = solve_once(target, axis, q_prev, None)
     if r.success or not restarts:
         return r
-    iterations = r.iterations
+    first, iterations = r.message, r.iterations
     drawn = seeds.time_s
-    starts = seeds.nearest(target, restarts, accept)
+    ordered = seeds.nearest(target)
     t0 += seeds.time_s - drawn
-    for k, q_start in enumerate(starts):
+    tried, note = 0, ""
+    for q_start in ordered[: 4 * restarts]:
         if time.perf_counter() - t0 >= time_limit:
-            r.message += f" (point time limit {time_limit:g} s reached after {k} restart(s))"
+            note = f" (point time limit {time_limit:g} s reached after {tried} restart(s))"
             break
-        rk = solve_once(target, axis, q_prev, q_start)
-        iterations += rk.iterations
-        if rk.success or k == len(starts) - 1:
-            rk.message += f" (restart {k + 1} from a seed; first: {r.message})"
-            r = rk
-        if rk.success:
+        if accept is not None and not accept(q_start):
+            continue
+        tried += 1
+        r = solve_once(target, axis, q_prev, q_start)
+        iterations += r.iterations
+        if r.success or tried == restarts:
             break
+    if tried:
+        r.message += f" (restart {tried} from a seed; first: {first})"
+    elif accept is not None and not note:
+        r.message += " (no seed near the target passed the start check)"
+    r.message += note
     r.iterations = iterations
     r.time_s = time.perf_counter() - t0
     return r
