@@ -44,8 +44,10 @@ Sections
     :func:`hrm_opt.solve` on 5 generated ``rows`` problems
     (``family:rows?n=5&rows=2..4&gap=1.2..1.6&targets=50``) and on the shipped
     ``reach_rows``: success at the margin by the independent certifier, median and p95
-    time per target. With ``peers``: Drake's ``InverseKinematics`` (IPOPT) on the same
-    targets from the same start, side by side (``drake``), and pink with DAQP against
+    time per target, and apart the set-up (``build_s``, ``seeds_s``: drawing the restart
+    seeds, once per solver) and ``wall_s`` (set-up plus every target's time). With
+    ``peers``: Drake's ``InverseKinematics`` (IPOPT) on the same targets from the same
+    start, side by side (``drake``), and pink with DAQP against
     our ``qp`` on the position-only Table III targets at 60 deg (``pink``); a peer that
     is not installed is reported as such (``pip install 'hrm-opt[bench]'``,
     :mod:`hrm_opt.apps.peers`). Not in the default run (slow); ``--only reach``.
@@ -530,11 +532,15 @@ def bench_reach(repeats: int, peers: tuple = ()) -> list[Measurement]:
                 and certified(qs[k], k)
                 for k, p in enumerate(pts)
             ]
+            times = [p.time_s for p in pts]
+            set_up = res.timings.get("build_s", 0.0) + res.timings.get("seeds_s", 0.0)
             out.append(
                 _reach_row(
-                    f"{method}, {label}", ok, [p.time_s for p in pts], status=res.status.value
+                    f"{method}, {label}", ok, times, status=res.status.value,
+                    build_s=res.timings.get("build_s", 0.0),
+                    seeds_s=res.timings.get("seeds_s", 0.0), wall_s=float(sum(times)) + set_up,
                 )
-            )
+            )  # fmt: skip
         if "drake" in peers and status["drake"] != peer_mod.INSTALL_HINT:
             r = peer_mod.drake_reach(problem, "ipopt", certifier=cert)
             out.append(
@@ -544,6 +550,7 @@ def bench_reach(repeats: int, peers: tuple = ()) -> list[Measurement]:
                     r["time_s"],
                     drake_says=int(r["drake_success"].sum()),
                     build_s=r["build_s"],
+                    wall_s=float(np.sum(r["time_s"])) + r["build_s"],
                     fk_mismatch_m=r["fk_mismatch_m"],
                 )
             )

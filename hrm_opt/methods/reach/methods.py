@@ -6,7 +6,9 @@ margin).
 :class:`~hrm_opt.methods.scan.qp_ik.QpIk` (differential IK through qpsolvers) and
 ``heuristic`` :class:`~hrm_opt.methods.scan.heuristic.HeuristicScan` (the paper's
 serpentine IK, fixed base only); ``auto`` tries ``qp`` (the fastest where it converges)
-and, on a target it misses, ``nlp`` from the same start (:class:`FirstSuccess`).
+warm-started from the collision-free seed nearest each target (``seed_first``; from the
+previous solution in sequence), then from the start, and, on a target it misses,
+``nlp`` from the start (:class:`FirstSuccess`).
 :func:`hrm_opt.methods.reach.runner.run_reach` runs and certifies them.
 """
 
@@ -86,7 +88,10 @@ class FirstSuccess:
 
 
 def _auto(problem, options: ReachOptions):
-    return FirstSuccess([("qp", _qp(problem, options)), ("nlp", _nlp(problem, options))])
+    # a warm start from the nearest collision-free seed, unless in sequence (where each
+    # target starts from the previous solution)
+    warm = dataclasses.replace(options, seed_first=not problem.task.sequence)
+    return FirstSuccess([("qp", _qp(problem, warm)), ("nlp", _nlp(problem, options))])
 
 
 def solve_nlp_reach(problem, options: ReachOptions, seed: int = 0):

@@ -100,6 +100,11 @@ class IkOptions:
         After a failed solve, up to this many more, each from one of the seed
         configurations (below) whose tips are nearest the target (the joint change still
         measured from the given start). Default 16; range [0, 100].
+    seed_first : bool
+        Start from the collision-free seed whose tip is nearest the target, then (if it
+        fails) from the given start, then the other seeds (default False: the given
+        start first). A warm start that skips pushing a colliding start out of the
+        obstacles; the joint change is still measured from the given start.
     point_time_limit : float
         Wall time of one point (target) with its restarts [s]: no restart starts after
         it, the QP steps and IPOPT stop at it, and the point fails with the limit named
@@ -124,6 +129,7 @@ class IkOptions:
     step_limit: float = option(0.2, gt=0.0, le=math.pi, unit="rad")
     tip_step: float = option(0.02, ge=1e-3, le=10.0, unit="m")
     restarts: int = option(16, ge=0, le=100)
+    seed_first: bool = option(False)
     point_time_limit: float = option(10.0, gt=0.0, le=3600.0, unit="s")
     seed_samples: int = option(20000, ge=1, le=1000000)
 
@@ -238,7 +244,7 @@ class IkBase:
         measured from ``q_prev``."""
         return solve_with_restarts(
             self.solve_once, self.seed_set, self.options.restarts, target, axis, q_prev,
-            time_limit=self.options.point_time_limit,
+            time_limit=self.options.point_time_limit, seed_first=self.options.seed_first,
         )  # fmt: skip
 
     @property

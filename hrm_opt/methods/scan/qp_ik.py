@@ -31,7 +31,7 @@ ELASTIC_PRICE = 1.0
 
 #: A solve whose smallest tip error fell by less than ``STALL_FRACTION`` of itself over the
 #: last ``STALL_STEPS`` QP steps is stopped (stuck against obstacles or limits).
-STALL_STEPS = 25
+STALL_STEPS = 15
 STALL_FRACTION = 0.05
 
 #: The smallest trust radius of the tip step [m] (see :class:`IkOptions` ``tip_step``).

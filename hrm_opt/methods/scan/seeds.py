@@ -122,12 +122,15 @@ class SeedSet:
 
 
 def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis, q_prev,
-                        accept=None, time_limit: float = math.inf):  # fmt: skip
+                        accept=None, time_limit: float = math.inf,
+                        seed_first: bool = False):  # fmt: skip
     """``solve_once(target, axis, q_prev, q_start)`` from ``q_prev``, then, after a
     failure, from up to ``restarts`` seeds nearest the target (with ``accept(q) ->
     bool``, only accepted ones, looked for among the ``4 restarts`` nearest) until one
     succeeds; no restart (nor acceptance check) starts once ``time_limit`` [s] has
-    passed since the start (drawing the seeds not counted).
+    passed since the start (drawing the seeds not counted). With ``seed_first``, the
+    nearest accepted seed is tried before ``q_prev`` (a warm start; the joint change is
+    still measured from ``q_prev``).
 
     Returns
     -------
@@ -137,13 +140,30 @@ def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis,
         attempts (drawing the seeds, once per solver, is :attr:`SeedSet.time_s`).
     """
     t0 = time.perf_counter()
+    ordered, spent = None, 0  # spent: iterations of a failed seed-first attempt
+    if seed_first and restarts:
+        drawn = seeds.time_s
+        ordered = seeds.nearest(target)
+        t0 += seeds.time_s - drawn
+        for i, q_seed in enumerate(ordered[: 4 * restarts]):
+            if accept is None or accept(q_seed):
+                r = solve_once(target, axis, q_prev, q_seed)
+                if r.success:
+                    r.message += " (from the nearest seed)"
+                    r.time_s = time.perf_counter() - t0
+                    return r
+                ordered, spent = np.delete(ordered, i, axis=0), r.iterations
+                break
     r = solve_once(target, axis, q_prev, None)
+    r.iterations += spent
     if r.success or not restarts:
+        r.time_s = time.perf_counter() - t0
         return r
     first, iterations = r.message, r.iterations
-    drawn = seeds.time_s
-    ordered = seeds.nearest(target)
-    t0 += seeds.time_s - drawn
+    if ordered is None:
+        drawn = seeds.time_s
+        ordered = seeds.nearest(target)
+        t0 += seeds.time_s - drawn
     tried, note = 0, ""
     for q_start in ordered[: 4 * restarts]:
         if time.perf_counter() - t0 >= time_limit:
