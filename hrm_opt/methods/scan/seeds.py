@@ -24,7 +24,12 @@ import numpy as np
 
 from hrm_opt.constraints.ik_rows import between_samples
 
-__all__ = ["SeedSet", "solve_with_restarts"]
+__all__ = ["SeedSet", "solve_with_restarts", "LOOK_AHEAD"]
+
+#: With a start check (``accept``), seeds are looked for among the ``LOOK_AHEAD *
+#: restarts`` nearest the target (the heuristic's 3DSE check refuses most seeds that
+#: reach behind rows of posts; the point time limit bounds the checks' time).
+LOOK_AHEAD = 16
 
 
 class SeedSet:
@@ -126,7 +131,7 @@ def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis,
                         seed_first: bool = False):  # fmt: skip
     """``solve_once(target, axis, q_prev, q_start)`` from ``q_prev``, then, after a
     failure, from up to ``restarts`` seeds nearest the target (with ``accept(q) ->
-    bool``, only accepted ones, looked for among the ``4 restarts`` nearest) until one
+    bool``, only accepted ones, looked for among the ``LOOK_AHEAD restarts`` nearest) until one
     succeeds; no restart (nor acceptance check) starts once ``time_limit`` [s] has
     passed since the start (drawing the seeds not counted). With ``seed_first``, the
     nearest accepted seed is tried before ``q_prev`` (a warm start; the joint change is
@@ -145,7 +150,7 @@ def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis,
         drawn = seeds.time_s
         ordered = seeds.nearest(target)
         t0 += seeds.time_s - drawn
-        for i, q_seed in enumerate(ordered[: 4 * restarts]):
+        for i, q_seed in enumerate(ordered[: LOOK_AHEAD * restarts]):
             if accept is None or accept(q_seed):
                 r = solve_once(target, axis, q_prev, q_seed)
                 if r.success:
@@ -165,7 +170,7 @@ def solve_with_restarts(solve_once, seeds: SeedSet, restarts: int, target, axis,
         ordered = seeds.nearest(target)
         t0 += seeds.time_s - drawn
     tried, note = 0, ""
-    for q_start in ordered[: 4 * restarts]:
+    for q_start in ordered[: LOOK_AHEAD * restarts]:
         if time.perf_counter() - t0 >= time_limit:
             note = f" (point time limit {time_limit:g} s reached after {tried} restart(s))"
             break
