@@ -78,7 +78,8 @@ class IkOptions:
     max_iterations : int
         IPOPT iterations / QP steps per scan point. Default 200; range [1, 100000].
     outer_iterations : int
-        Mesh-linearisation refreshes per scan point (``nlp``). Default 3; range [1, 100].
+        Mesh-linearisation refreshes per scan point (``nlp``; one solve without meshes).
+        Default 3; range [1, 100].
     qp_solver : str
         qpsolvers backend of ``qp``. Default ``"daqp"`` (2.3 times faster than OSQP on
         the rows-of-posts targets, the same outcomes).

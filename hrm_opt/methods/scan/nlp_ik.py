@@ -93,6 +93,8 @@ class NlpIk(IkBase):
                 break
             moved = float(np.abs(q_new - q).max())
             q = q_new
+            if not self.meshes:  # nothing to re-linearise: one solve is the answer
+                break
             if st.get("success", False) and moved < 1e-6:
                 break
         return self.result(q, target, axis, iterations, t0, f"IPOPT: {status}")
