@@ -417,6 +417,11 @@ def _cmd_view(args) -> int:
             raise BadInputError("result file not found", source=f) from None
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise BadInputError(f"not a hrm-opt JSON result ({exc})", source=f) from None
+        if results[-1].problem != problem.name:
+            raise BadInputError(
+                f"is a result of problem {results[-1].problem!r}, not of {problem.name!r}",
+                source=f,
+            )
     timed = None
     if args.animate and problem.task.kind != "reach":  # reach: steps through its targets
         ok = [r for r in results if r.success]

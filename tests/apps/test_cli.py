@@ -152,6 +152,20 @@ def test_view_bad_result_file(tmp_path):
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
+def test_view_refuses_a_result_of_another_problem(tmp_path):
+    res = tmp_path / "r.json"
+    proc = run("solve", str(ROOT / "problems" / "paper_sine.toml"), "--method", "geometric",
+               "--json", str(res))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    html = tmp_path / "v.html"
+    proc = run("view", str(ROOT / "problems" / "paper_cylinders.toml"), "--result", str(res),
+               "--html", str(html))  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    line = proc.stderr.strip()
+    assert len(line.splitlines()) == 1 and "paper_sine" in line and "paper_cylinders" in line
+    assert str(res) in line and not html.exists()
+
+
 def test_unknown_qp_solver_lists_the_installed_ones():
     import qpsolvers
 

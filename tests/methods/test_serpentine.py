@@ -227,7 +227,7 @@ def test_batch_per_row_start_and_converged_rows_stop():
     assert both["converged"].tolist() == [True, False]
 
 
-def test_batch_throughput(capsys):
+def test_batch_throughput(record_property):
     """Print solves/s for B = 2000, D = 1e-6 m, 60 deg (no assertion on timing)."""
     cfg = sample_configurations(2000, LIM60, L, rng=9)
     serpentine_ik_batch(straight(), cfg[:50, -1], L, LIM60)  # warm-up
@@ -238,11 +238,9 @@ def test_batch_throughput(capsys):
     for t in cfg[:200, -1]:
         serpentine_ik(straight(), t, L, LIM60)
     single = (time.perf_counter() - t1) / 200
-    with capsys.disabled():
-        print(
-            f"\nserpentine batch: {2000 / dt:.0f} solves/s (B=2000, D=1e-6 m, 60 deg, "
-            f"{out['converged'].mean():.1%} converged); single: {single * 1e3:.3f} ms/solve"
-        )
+    # the figures go to the test report (junit XML), not to the terminal
+    record_property("batch_solves_per_s", round(2000 / dt))
+    record_property("single_ms_per_solve", round(single * 1e3, 4))
     assert out["converged"].mean() > 0.98
 
 

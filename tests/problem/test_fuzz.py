@@ -343,21 +343,19 @@ def sweep(tmp_path: Path, values_per_field: int) -> dict:
     return counts
 
 
-def test_fuzz_problem_files(tmp_path, capfd):
+def test_fuzz_problem_files(tmp_path, capfd, record_property):
     counts = fuzz(tmp_path, FAST_EXAMPLES, solve_every=10, capfd=capfd)
     swept = sweep(tmp_path, values_per_field=2)
-    with capfd.disabled():
-        print(f"\nfuzz: {counts['cases']} random cases {counts}, sweep: {swept['cases']} "
-              f"cases {swept}")  # fmt: skip
+    record_property("fuzz_cases", counts)
+    record_property("sweep_cases", swept)
     assert counts["cases"] == FAST_EXAMPLES
     assert counts.get("refused", 0) > 0 and counts.get("valid", 0) + counts.get("solved", 0) > 0
 
 
 @pytest.mark.slow
-def test_fuzz_problem_files_large(tmp_path, capfd):
+def test_fuzz_problem_files_large(tmp_path, capfd, record_property):
     counts = fuzz(tmp_path, SLOW_EXAMPLES, solve_every=5, capfd=capfd)
     swept = sweep(tmp_path, values_per_field=len(BAD_NUMBERS))
-    with capfd.disabled():
-        print(f"\nfuzz (large): {counts['cases']} random cases {counts}, sweep: "
-              f"{swept['cases']} cases {swept}")  # fmt: skip
+    record_property("fuzz_cases", counts)
+    record_property("sweep_cases", swept)
     assert counts["cases"] == SLOW_EXAMPLES
