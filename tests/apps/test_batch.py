@@ -383,3 +383,23 @@ def test_a_reach_problem_is_stored_and_reported(tmp_path, capsys):
     assert main("report", db) == 0
     out = capsys.readouterr().out
     assert "qp" in out and "nlp" in out and "100.0%" in out
+
+
+def test_no_side_files_are_left_after_a_clean_finish(tmp_path, capsys):
+    """SQLite's ``-wal`` and ``-shm`` files go when the batch and the report end (a
+    read-only connection leaves them; the store checkpoints them away), and nothing
+    stored changes."""
+    db = tmp_path / "w.sqlite"
+    side = [tmp_path / "w.sqlite-wal", tmp_path / "w.sqlite-shm"]
+    args = ["paper_sine", "--methods", "geometric", "--db", db, "--workers", "1", "--quiet"]
+    assert main("batch", *args) == 0
+    assert not any(p.exists() for p in side)
+    with ResultStore(db, readonly=True) as store:
+        rows = store.rows()
+        assert any(p.exists() for p in side)  # a reader needs them while it reads
+    assert not any(p.exists() for p in side)
+    assert main("report", db) == 0
+    assert not any(p.exists() for p in side)
+    with ResultStore(db, readonly=True) as store:
+        assert store.rows() == rows
+    capsys.readouterr()

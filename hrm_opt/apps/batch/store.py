@@ -424,6 +424,24 @@ def check_store(
     return True
 
 
+def _tidy_side_files(path: Path) -> None:
+    """After a read-only connection: SQLite leaves the ``-wal`` and ``-shm`` files a
+    reader needed; a brief writable connection closed at once checkpoints and removes
+    them when no other connection has the database open (a running batch keeps them;
+    nothing stored changes). Quietly skipped where the folder is not writable."""
+    side = [path.with_name(path.name + s) for s in ("-wal", "-shm")]
+    if not any(p.exists() for p in side) or not os.access(path.parent, os.W_OK):
+        return
+    try:
+        conn = sqlite3.connect(path, timeout=1.0)
+        try:
+            conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        finally:
+            conn.close()
+    except sqlite3.Error:  # busy or locked: another connection will tidy up
+        pass
+
+
 class ResultStore:
     """A results database, opened for writing (a batch) or reading (a report).
 
@@ -660,6 +678,8 @@ class ResultStore:
         finally:
             _OPEN_TOKENS.discard(self.token)
             self._conn.close()
+            if self.readonly and not self.immutable:
+                _tidy_side_files(self.path)
 
     def __enter__(self) -> ResultStore:
         return self
