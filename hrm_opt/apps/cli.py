@@ -430,21 +430,33 @@ def _cmd_view(args) -> int:
         from hrm_opt.timing.parametrize import time_parametrize
 
         timed = time_parametrize(problem, ok[0])
+    import signal
+
     from hrm_opt.apps.viewer import view_results
 
+    def _end(signum, frame):  # SIGTERM (e.g. `timeout`) ends the server as Ctrl-C does
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _end)
     view = view_results(problem, results, timed=timed)
-    if args.html:
-        saved = outputs.save_and_tell(args.html, "--html", view.save_html, ".html")
-        if saved.path is not None:
-            size = saved.path.stat().st_size
-            print(f"html         {saved.path}  ({size / 1024:.0f} KiB, opens without a server)")
-        return EXIT_OK if saved.ok else EXIT_FAILED
-    print(f"meshcat      {view.url}")
-    if args.no_wait:
+    try:
+        if args.html:
+            saved = outputs.save_and_tell(args.html, "--html", view.save_html, ".html")
+            if saved.path is not None:
+                size = saved.path.stat().st_size
+                print(f"html         {saved.path}  ({size / 1024:.0f} KiB, opens without a server)")
+            return EXIT_OK if saved.ok else EXIT_FAILED
+        print(f"meshcat      {view.url}")
+        if args.no_wait:
+            return EXIT_OK
+        print("press Ctrl-C to stop the server")
+        while True:  # the server lives as long as this command
+            time.sleep(3600)
+    except KeyboardInterrupt:
         return EXIT_OK
-    print("press Ctrl-C to stop the server")
-    while True:  # the server lives as long as this process
-        time.sleep(3600)
+    finally:
+        view.close()
+        signal.signal(signal.SIGTERM, previous)
 
 
 # ---------------------------------------------------------------- envelope

@@ -60,10 +60,18 @@ class SceneView:
     """
 
     def __init__(self, problem, vis=None, q=None):
+        import contextlib
+        import io
+
         import meshcat
 
         self.problem = problem
-        self.vis = vis if vis is not None else meshcat.Visualizer()
+        #: whether this view started the meshcat server (then :meth:`close` ends it)
+        self.owns_server = vis is None
+        if vis is None:
+            with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL
+                vis = meshcat.Visualizer()
+        self.vis = vis
         self.vis.delete()
         self._robot_viz = None
         self._draw_obstacles()
@@ -74,6 +82,25 @@ class SceneView:
     @property
     def url(self) -> str:
         return self.vis.url()
+
+    def close(self) -> None:
+        """End the meshcat server this view started (nothing for a given ``vis``); the
+        view cannot draw afterwards."""
+        proc = getattr(getattr(self.vis, "window", None), "server_proc", None)
+        if not self.owns_server or proc is None or proc.poll() is not None:
+            return
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except Exception:  # noqa: BLE001 - a server that ignores SIGTERM
+            proc.kill()
+            proc.wait(timeout=5)
+
+    def __enter__(self) -> SceneView:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def _draw_obstacles(self) -> None:
         """Primitives for spheres, boxes and cylinders (a few bytes each), triangle

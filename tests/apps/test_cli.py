@@ -363,3 +363,36 @@ def test_solve_reach_bad_file_exits_2_with_one_line(tmp_path, task, field):
     assert proc.returncode == 2 and proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and f"'{field}'" in lines[0], lines
+
+
+def test_a_live_view_ends_its_server_on_sigterm():
+    """`hrm-opt view` without --html serves until stopped; SIGTERM (what `timeout` sends)
+    ends it and its meshcat server: the port no longer accepts connections."""
+    import signal
+    import socket
+    import urllib.parse
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hrm_opt", "view", str(ROOT / "problems" / "paper_sine.toml")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("meshcat"), (line, proc.stderr.read() if proc.poll() else "")
+        port = urllib.parse.urlparse(line.split()[1]).port
+        with socket.create_connection(("127.0.0.1", port), timeout=5):
+            pass  # serving
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    deadline = time.time() + 10
+    while time.time() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        except OSError:
+            break  # refused: the server is gone
+        time.sleep(0.2)
+    else:
+        raise AssertionError(f"the meshcat server still listens on port {port}")
