@@ -173,9 +173,10 @@ def _cmd_solve(args) -> int:
     scan = problem.task.kind == "scan"
     if problem.task.kind == "reach":
         _print_reach(result)
+    elif scan:
+        _print_scan(result)
     elif result.nodes is not None:
-        count = f"{len(result.nodes)} scan points" if scan else f"{len(result.nodes) - 1} links"
-        print(f"path length  {_mm(result.path_length_m)}  ({count})")
+        print(f"path length  {_mm(result.path_length_m)}  ({len(result.nodes) - 1} links)")
     if cert and problem.task.kind != "reach":
         where = ""
         if cert.get("clearance_link"):
@@ -187,9 +188,19 @@ def _cmd_solve(args) -> int:
         print(
             f"max bend     {result.max_bend_deg:.2f} deg (limit {cert.get('bend_limit_deg'):.1f})"
         )
-        print(f"tip error    {_mm(cert.get('tip_error_m'))}")
-        print(f"deviation    {_mm(cert.get('deviation_m'))}")
+        if not scan:  # the goal's tip error and the deviation from the reference
+            print(f"tip error    {_mm(cert.get('tip_error_m'))}")
+            print(f"deviation    {_mm(cert.get('deviation_m'))}")
     print(f"time         {format_timings(result.timings)}")
+    if scan and result.stats.get("points"):
+        per_ik = result.timings.get("per_point_median_s", math.nan)
+        per_cert = result.timings.get("certify_s", math.nan) / result.stats["points"]
+        line = f"per point    IK {per_ik * 1000:.2f} ms (median) + certify {per_cert * 1000:.2f} ms"
+        checks = result.timings.get("collision_checks_s")
+        if checks is not None and result.timings.get("solve_s"):
+            share = checks / result.timings["solve_s"]
+            line += f"; {share:.0%} of the IK time is its 3DSE collision checks"
+        print(line)
     saved: list[outputs.SavedOutput] = []
     if timed is not None:
         state = timed.message if timed.success else f"{timed.status}: {timed.message}"
@@ -211,6 +222,23 @@ def _cmd_solve(args) -> int:
     if not all(s.ok for s in saved):
         return EXIT_FAILED
     return EXIT_OK if result.success else EXIT_FAILED
+
+
+def _print_scan(result) -> None:
+    """What a scan did: points reached, the errors, the joint motion."""
+    st, m = result.stats, result.metrics or {}
+    n, solved = st.get("points", 0), st.get("solved_points", 0)
+    print(f"scan path    {_mm(result.path_length_m)} of camera path, {n} points, "
+          f"{solved} reached")  # fmt: skip
+    if "position_error_max_m" in m:
+        print(f"tip error    max {m['position_error_max_m'] * 1000:.3f} mm, median "
+              f"{m['position_error_median_m'] * 1000:.4f} mm")  # fmt: skip
+    if "axis_error_max_deg" in m:
+        print(f"axis error   max {m['axis_error_max_deg']:.3f} deg, median "
+              f"{m['axis_error_median_deg']:.4f} deg")  # fmt: skip
+    if "joint_motion_rad" in m:
+        print(f"joint motion {m['joint_motion_rad']:.3f} rad in all, confined joints "
+              f"{m['joint_motion_confined_rad']:.3f} rad")  # fmt: skip
 
 
 def _print_reach(result) -> None:

@@ -396,3 +396,21 @@ def test_a_live_view_ends_its_server_on_sigterm():
         time.sleep(0.2)
     else:
         raise AssertionError(f"the meshcat server still listens on port {port}")
+
+
+def test_a_scan_summary_speaks_of_scan_points_with_units():
+    """A scan's summary: points reached, tip and axis errors, joint motion and the
+    per-point time split; no traverse-only lines (goal tip error, deviation); the
+    heuristic says how much of its time the 3DSE checks take."""
+    proc = run("solve", str(ROOT / "problems" / "blade_scan_vertical.toml"), "--method",
+               "heuristic")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "65 points, 65 reached" in out and "mm of camera path" in out
+    for line in ("tip error    max", "axis error   max", "joint motion", "per point    IK"):
+        assert line in out, out
+    assert "deviation" not in out and "n/a" not in out
+    assert "of the IK time is its 3DSE collision checks" in out
+    for line in out.splitlines():
+        if line.startswith(("tip error", "axis error", "joint motion", "per point")):
+            assert any(u in line for u in (" mm", " deg", " rad", " ms")), line

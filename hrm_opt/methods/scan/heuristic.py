@@ -59,6 +59,10 @@ class HeuristicScan:
         base = robot.base_placement()
         self.heading = np.asarray(base.rotation)[:, 0]
         self.restarts = int(restarts)
+        #: time spent in :meth:`collides` [s], summed over every solve (the 3DSE checks
+        #: are most of a point's time on mesh scenes; the serpentine update itself is
+        #: ~0.1 ms)
+        self.check_time_s = 0.0
         self.point_time_limit = options.point_time_limit
         analytic = [o for o in problem.scene.obstacles if o.kind != "mesh"]
         #: restart seeds (:class:`~hrm_opt.methods.scan.seeds.SeedSet`), as the IKs'
@@ -77,7 +81,9 @@ class HeuristicScan:
         """True when some corner's 3DSE (the straight arm behind the base along the
         heading included) comes closer than the margin to an obstacle - the constraint
         layer's 3DSE corner clearance, evaluated as numbers."""
+        t0 = time.perf_counter()
         c = self.clearance.path(nodes, self.heading, threshold=self.margin)
+        self.check_time_s += time.perf_counter() - t0
         return c.value < self.margin
 
     def solve(self, target, axis, q_prev):

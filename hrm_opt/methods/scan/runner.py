@@ -204,6 +204,7 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
     except BadInputError as exc:  # e.g. a QP backend that is not installed
         raise BadInputError(exc.reason, field=f"methods.{method}.{exc.field}") from None
     n = len(path)
+    checks_before = getattr(solver, "check_time_s", None)
     run = solve_points(
         solver, path.positions, path.axes, task.initial, stop_on_failure=task.on_failure == "stop"
     )
@@ -236,6 +237,8 @@ def run_scan(problem, method: str, make, options: ScanOptions, seed: int = 0) ->
             "failed_points": [k for k, _, _ in failed],
         },
     )
+    if checks_before is not None:  # the heuristic's 3DSE checks, a part of solve_s
+        result.timings["collision_checks_s"] = solver.check_time_s - checks_before
     result.q = qs
     result.points = points
     result.d = np.arange(n, dtype=float)
