@@ -403,3 +403,25 @@ def test_no_side_files_are_left_after_a_clean_finish(tmp_path, capsys):
     with ResultStore(db, readonly=True) as store:
         assert store.rows() == rows
     capsys.readouterr()
+
+
+def test_the_report_breaks_outcomes_down_by_status(tmp_path, capsys):
+    """Each group lists its runs per status, as the batch's own summary line does, and
+    ``--group-by method,status`` splits by status."""
+    db = tmp_path / "o.sqlite"
+    args = ["paper_cylinders", "s_slot", "--methods", "geometric,inflation", "--db", db,
+            "--workers", "1", "--quiet"]  # fmt: skip
+    main("batch", *args)
+    capsys.readouterr()
+    assert main("report", db) == 0
+    out = capsys.readouterr().out
+    lines = {
+        ln.split()[0]: ln for ln in out.splitlines() if ln.startswith(("geometric", "inflation"))
+    }
+    assert lines["inflation"].endswith("collision 2")
+    assert lines["geometric"].endswith("failed 1, success 1")
+    assert main("report", db, "--group-by", "method,status") == 0
+    out = capsys.readouterr().out
+    rows = [ln.split()[:3] for ln in out.splitlines() if ln.startswith(("geometric", "inflation"))]
+    assert sorted(rows) == [["geometric", "failed", "1"], ["geometric", "success", "1"],
+                            ["inflation", "collision", "2"]]  # fmt: skip

@@ -14,7 +14,7 @@ import io
 import json
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 #: Columns ``hrm-opt report --group-by`` accepts.
-GROUP_KEYS = ("method", "problem", "options", "seed", "host")
+GROUP_KEYS = ("method", "problem", "options", "seed", "host", "status")
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,9 @@ class GroupSummary:
     solve_time_s, solve_time_p95_s : float
         Median and 95th percentile of the solve time over the runs that did not end in
         ``error`` (a crashed or timed-out run has no solve time) [s].
+    outcomes : dict
+        Runs per status (``{"success": 40, "collision": 6, "failed": 4}``), the most
+        frequent first.
     """
 
     key: tuple
@@ -67,6 +70,7 @@ class GroupSummary:
     min_clearance_p95_m: float
     solve_time_s: float
     solve_time_p95_s: float
+    outcomes: dict = field(default_factory=dict)
 
 
 def _stats(values) -> tuple[float, float]:
@@ -123,9 +127,17 @@ def summarize_rows(rows: Iterable[dict], group_by: Sequence[str] = ("method",)) 
                 *length,
                 *clear,
                 *times,
+                _outcomes(rs),
             )
         )
     return out
+
+
+def _outcomes(rows) -> dict:
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    return dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def _fmt(x: float, scale: float, digits: int) -> str:
@@ -135,7 +147,7 @@ def _fmt(x: float, scale: float, digits: int) -> str:
 def format_summary(rows: Sequence[GroupSummary], group_by: Sequence[str]) -> str:
     """A fixed-width table of :func:`summarize_rows` (lengths in mm, times in ms)."""
     head = [*group_by, "runs", "success", "errors", "length mm", "p95", "clear mm", "p95",
-            "time ms", "p95"]  # fmt: skip
+            "time ms", "p95", "outcomes"]  # fmt: skip
     body = [
         [
             *r.key,
@@ -148,6 +160,7 @@ def format_summary(rows: Sequence[GroupSummary], group_by: Sequence[str]) -> str
             _fmt(r.min_clearance_p95_m, 1e3, 2),
             _fmt(r.solve_time_s, 1e3, 1),
             _fmt(r.solve_time_p95_s, 1e3, 1),
+            ", ".join(f"{k} {v}" for k, v in r.outcomes.items()),
         ]
         for r in rows
     ]
@@ -155,8 +168,9 @@ def format_summary(rows: Sequence[GroupSummary], group_by: Sequence[str]) -> str
     widths = [max(len(c[i]) for c in [head, *body]) for i in range(len(head))]
 
     def line(cells):
+        last = len(cells) - 1  # the outcomes, left-aligned as the group columns
         return "  ".join(
-            c.ljust(w) if i < n else c.rjust(w)
+            c.ljust(w) if i < n or i == last else c.rjust(w)
             for i, (c, w) in enumerate(zip(cells, widths, strict=True))
         ).rstrip()
 
@@ -175,6 +189,7 @@ _CSV_COLUMNS = (
     "min_clearance_p95_m",
     "solve_time_s",
     "solve_time_p95_s",
+    "outcomes",
 )
 
 
@@ -187,6 +202,7 @@ def write_csv(path: str | Path, rows: Sequence[GroupSummary], group_by: Sequence
     w.writerow([*group_by, *_CSV_COLUMNS])
     for r in rows:
         vals = [getattr(r, c) for c in _CSV_COLUMNS]
+        vals[-1] = json.dumps(vals[-1])
         vals = ["" if isinstance(v, float) and not math.isfinite(v) else v for v in vals]
         w.writerow([*r.key, *vals])
     atomic_write_text(path, buf.getvalue())
