@@ -11,6 +11,7 @@ import argparse
 import json
 import logging
 import math
+import re
 import sys
 import threading
 import time
@@ -33,7 +34,13 @@ class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose errors are one line and exit status 2."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
-        raise _UsageError(f"{self.prog}: {message}")
+        # "argument --seed: must be ..." reads as the library's errors do:
+        # "hrm-opt: error: field '--seed': must be ..." (the subcommand named in front)
+        m = re.match(r"argument ([^:]+): (.*)", message, re.S)
+        if m:
+            name = m.group(1).split("/")[-1]
+            message = f"field {name!r}: {m.group(2)}"
+        raise _UsageError(f"hrm-opt: error: {message} ({self.prog})")
 
 
 def _finite(kind: str, positive: bool = False, nonneg: bool = False) -> Callable[[str], float]:
@@ -41,13 +48,13 @@ def _finite(kind: str, positive: bool = False, nonneg: bool = False) -> Callable
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{kind} must be a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
         if not math.isfinite(value):
-            raise argparse.ArgumentTypeError(f"{kind} must be finite, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
         if positive and value <= 0:
-            raise argparse.ArgumentTypeError(f"{kind} must be positive, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
         if nonneg and value < 0:
-            raise argparse.ArgumentTypeError(f"{kind} must not be negative, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must not be negative, got {text!r}")
         return value
 
     parse.__name__ = kind

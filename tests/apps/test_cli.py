@@ -260,7 +260,7 @@ def test_bad_problem_files_exit_2_with_one_line(case, tmp_path, capfd, monkeypat
     ("argv", "needle"),
     [
         (["solve", "paper_cylinders", "--method", "geometric", "--seed",
-          "99999999999999999999999"], "argument --seed: must be in 0 .. 4294967295"),
+          "99999999999999999999999"], "field '--seed': must be in 0 .. 4294967295"),
         (["solve", "paper_cylinders", "--method", "geometric", "--seed", "-1"], "--seed"),
         (["envelope", "--alpha-deg", "30", "--link-length", "0.1285", "--link-radius", "1e300"],
          "field '--link-radius': must be a length of 0.0001 .. 10 m"),
