@@ -559,8 +559,12 @@ def _cmd_envelope(args) -> int:
         from hrm_opt.apps.plots import plot_envelope, save_figure
 
         fig, ax = plt.subplots(figsize=(6, 5))
-        plot_envelope(alpha, s.link_length, s.link_radius, ax=ax, show_pipeline=True)
-        ax.set_title(f"3DSE, alpha = {args.alpha_deg:g} deg")
+        plot_envelope(alpha, s.link_length, s.link_radius, ax=ax, show_pipeline=True,
+                      scale=1000.0, legend=True)  # fmt: skip
+        ax.set_title(
+            f"3DSE of a corner: alpha = {args.alpha_deg:g} deg, L_D = {s.link_length * 1e3:g} mm, "
+            f"d_w = {s.link_radius * 1e3:g} mm", fontsize=9,
+        )  # fmt: skip
         saved.append(outputs.save_and_tell(
             args.plot, "--plot", lambda p: save_figure(fig, p, dpi=120, bbox_inches="tight"),
             ".png",
