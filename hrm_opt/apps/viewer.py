@@ -72,6 +72,10 @@ class SceneView:
             with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL
                 vis = meshcat.Visualizer()
         self.vis = vis
+        #: one ``(method, colour, status, summary)`` row per result drawn
+        self.legend: list[tuple[str, str, str, str]] = []
+        #: start the animation when the page opens (static pages)
+        self.autoplay = False
         self.vis.delete()
         self._robot_viz = None
         self._draw_obstacles()
@@ -189,8 +193,11 @@ class SceneView:
 
     def add_result(self, result, corners=()) -> None:
         """Draw a :class:`~hrm_opt.result.Result`: nodes (or scan poses), closest pair,
-        the 3DSE of ``corners`` (node indices), and show its first configuration."""
+        the 3DSE of ``corners`` (node indices), and show its first configuration; the
+        result gets a row in the page's legend (:meth:`html`)."""
         import meshcat.geometry as g
+
+        self.legend.append(_legend_row(result))
 
         color = _color(result.method)
         base = f"methods/{result.method}"
@@ -346,13 +353,33 @@ class SceneView:
                 if follow is not None:
                     i = int(np.searchsorted(t, tk, side="right")) - 1
                     frame[follow[0]].set_transform(_translation(follow[1][max(i, 0)]))
-        self.vis.set_animation(anim, play=False)
+        self.vis.set_animation(anim, play=self.autoplay)
         return len(frames)
 
     # ------------------------------------------------------------------ output
     def html(self) -> str:
-        """The scene as a self-contained HTML page (no server needed to open it)."""
-        return self.vis.static_html()
+        """The scene as a self-contained HTML page (no server needed to open it), titled
+        with the problem's name, with a legend in its top-left corner: per result the
+        method in its colour, its status and what it achieved (length, clearance)."""
+        import html as html_lib
+
+        page = self.vis.static_html()
+        title = f"hrm_opt: {self.problem.name}"
+        page = page.replace("<title>MeshCat</title>", f"<title>{html_lib.escape(title)}</title>", 1)
+        rows = "".join(
+            f'<div><span style="display:inline-block;width:14px;height:14px;'
+            f'background:{color};margin-right:6px;vertical-align:middle"></span>'
+            f"<b>{html_lib.escape(method)}</b> {html_lib.escape(status)}"
+            f"{' &middot; ' + html_lib.escape(summary) if summary else ''}</div>"
+            for method, color, status, summary in self.legend
+        )
+        box = (
+            '<div id="hrm-opt-legend" style="position:absolute;top:8px;left:8px;z-index:10;'
+            "background:rgba(255,255,255,0.88);padding:6px 10px;border-radius:4px;"
+            'font:13px sans-serif;color:#111">'
+            f"<div><b>{html_lib.escape(self.problem.name)}</b></div>{rows}</div>"
+        )
+        return page.replace('<div id="meshcat-pane">', box + '<div id="meshcat-pane">', 1)
 
     def save_html(self, path) -> int:
         """Write :meth:`html` to ``path``; returns its size in bytes."""
@@ -361,6 +388,22 @@ class SceneView:
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(path, text)
         return path.stat().st_size
+
+
+def _legend_row(result) -> tuple[str, str, str, str]:
+    """``(method, "#rrggbb", status, summary with units)`` of a result for the legend."""
+    from hrm_opt.methods.registry import method_color
+
+    parts = []
+    points = list(getattr(result, "points", None) or [])
+    if points:
+        parts.append(f"{sum(p.success for p in points)} / {len(points)} points")
+    elif result.path_length_m is not None and math.isfinite(result.path_length_m):
+        parts.append(f"length {result.path_length_m * 1e3:.0f} mm")
+    c = result.min_clearance_m
+    if c is not None and math.isfinite(c):
+        parts.append(f"clearance {c * 1e3:.1f} mm")
+    return result.method, method_color(result.method), result.status.value, ", ".join(parts)
 
 
 def _translation(p) -> np.ndarray:
@@ -394,6 +437,7 @@ def view_results(problem, results=(), timed=None, corners=None, pipeline_radius=
     ``pipeline_radius`` [m] is given, around the first result's reference) and the
     animation of ``timed`` (a :class:`~hrm_opt.timing.parametrize.TimedTrajectory`)."""
     view = SceneView(problem, vis=vis)
+    view.autoplay = timed is not None  # asked for an animation: it plays on opening
     first_nodes = next((r for r in results if r.nodes is not None and r.success), None)
     for r in results:
         chosen = ()

@@ -153,3 +153,31 @@ def test_a_reach_result_shows_its_targets_and_steps_through_them(tmp_path):
     assert png.exists(), proc.stderr[-2000:]
     assert _orange_pixels(png) > 2000, "the arm is not visible"
     assert _green_pixels(png) > 20, "the reached targets are not visible"
+
+
+def test_the_page_has_the_problem_as_title_a_legend_and_plays_its_animation(html, tmp_path):
+    """The title names the problem; the legend, rendered by Chromium (its DOM after the
+    scripts ran), names each method with its status and figures in mm; the animation
+    asked for starts when the page opens."""
+    f, _ = html
+    text = f.read_text()
+    assert "<title>hrm_opt: paper_cylinders</title>" in text
+    anim = [c for c in _commands(text) if c["type"] == "set_animation"]
+    assert len(anim) == 1 and anim[0]["options"]["play"] is True
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
+    cmd = [
+        exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader", "--no-first-run", "--disable-component-update",
+        f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=3000",
+        "--dump-dom", f.as_uri(),
+    ]  # fmt: skip
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
+    import re
+
+    legend = re.search(r'<div id="hrm-opt-legend".*?</div></div>', dom, re.S)
+    assert legend, dom[:2000]
+    words = re.sub(r"<[^>]+>", " ", legend.group(0))
+    assert "geometric" in words and "success" in words and "inflation" in words
+    assert "collision" in words and " mm" in words
