@@ -28,6 +28,8 @@ __all__ = ["SceneView", "ARM_COLOR", "view_results"]
 
 #: colour of the arm's links (the browser test looks for it)
 ARM_COLOR = (0.95, 0.55, 0.05)
+#: radius of the tube drawn along a method's node path [m]
+PATH_TUBE = 0.01
 #: reach targets: reached (certified), missed, no result
 TARGET_REACHED, TARGET_MISSED, TARGET_PLAIN = 0x2CA02C, 0xD62728, 0x7F7F7F
 OBSTACLE_COLOR = 0x8C9AA8
@@ -145,34 +147,53 @@ class SceneView:
         viz.display(q)
         self._robot_viz = viz
 
-    def set_camera(self, eye) -> None:
-        """Put the camera at ``eye`` (world, z up) [m]; it looks at the world origin
-        (meshcat's orbit target), where the robot's base is."""
-        eye = np.asarray(eye, float)
+    def set_camera(self, eye, target=(0.0, 0.0, 0.0)) -> None:
+        """Put the camera at ``eye`` looking at ``target`` (world, z up) [m]. meshcat's
+        camera always looks at (and orbits) the origin of its page, so the drawn scene
+        (everything under ``/meshcat``) is shifted by ``-target`` to bring ``target``
+        there."""
+        eye, target = np.asarray(eye, float), np.asarray(target, float)
+        self.vis.set_transform(_translation(-target))
+        rel = eye - target
         # meshcat's camera frame is y-up: world (x, y, z) is (x, z, -y) there
         self.vis["/Cameras/default/rotated/<object>"].set_property(
-            "position", [float(eye[0]), float(eye[2]), float(-eye[1])]
+            "position", [float(rel[0]), float(rel[2]), float(-rel[1])]
         )
+        self.vis["/Axes"].set_property("visible", False)  # they would mark the shifted origin
 
     def frame_scene(self) -> None:
-        """A view from the side and above that takes in the obstacles and the robot."""
-        pts = [np.asarray(self.problem.base_position, float), np.zeros(3)]
+        """A view from above at an angle that frames the obstacles (the robot's base
+        when there are none): the camera behind the base's side of the scene, 50 deg
+        above the horizon, far enough for the obstacles' box."""
         sc = self.problem.scene
         if len(sc):
-            pts += [sc.aabb_lower.min(axis=0), sc.aabb_upper.max(axis=0)]
-        pts = np.array(pts)
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        size = float(np.linalg.norm(hi - lo)) + 0.3
+            lo, hi = sc.aabb_lower.min(axis=0), sc.aabb_upper.max(axis=0)
+        else:
+            lo = hi = np.asarray(self.problem.base_position, float)
         centre = 0.5 * (lo + hi)
-        self.set_camera([centre[0] * 0.9, centre[1] - 0.95 * size, 0.6 * size])
+        size = max(float(np.linalg.norm(hi - lo)), 0.4)
+        base = np.asarray(self.problem.base_position, float)
+        back = centre[:2] - base[:2]  # looking from the base's side, slightly sideways
+        back = back / np.linalg.norm(back) if np.linalg.norm(back) > 1e-9 else np.array([1.0, 0])
+        side = np.array([-back[1], back[0]])
+        horiz = -0.55 * back + 0.45 * side
+        horiz /= np.linalg.norm(horiz)
+        dist = 1.1 * size
+        el = math.radians(50.0)
+        eye = centre + dist * np.array([math.cos(el) * horiz[0], math.cos(el) * horiz[1],
+                                        math.sin(el)])  # fmt: skip
+        self.set_camera(eye, centre)
 
     def show(self, q) -> None:
         """Put the robot in configuration ``q``."""
         self._robot_viz.display(np.asarray(q, dtype=float))
 
     # ------------------------------------------------------------------ results
-    def add_polyline(self, name: str, points, color: int, linewidth: float = 3.0) -> None:
-        """A polyline under ``name`` (e.g. ``"methods/nlp"``) [m]."""
+    def add_polyline(self, name: str, points, color: int, linewidth: float = 3.0,
+                     tube: float = 0.0) -> None:  # fmt: skip
+        """A polyline under ``name`` (e.g. ``"methods/nlp"``) [m]; with ``tube`` [m] a tube
+        of that radius (one cylinder per segment: WebGL draws every line 1 pixel wide,
+        whatever ``linewidth`` says) with a ball at each node."""
         import meshcat.geometry as g
 
         pts = np.asarray(points, dtype=float)
@@ -190,6 +211,20 @@ class SceneView:
         node["nodes"].set_object(
             g.Points(g.PointsGeometry(pts.T.copy()), g.PointsMaterial(size=0.012, color=color))
         )
+        if tube > 0:
+            mat = g.MeshLambertMaterial(color=color)
+            for k in range(len(pts) - 1):
+                a, b = pts[k], pts[k + 1]
+                length = float(np.linalg.norm(b - a))
+                if length < 1e-9:
+                    continue
+                seg = node["tube"][f"s{k}"]
+                seg.set_object(g.Cylinder(length, tube), mat)
+                seg.set_transform(_segment_transform(a, b))
+            for k, p in enumerate(pts):
+                ball = node["tube"][f"n{k}"]
+                ball.set_object(g.Sphere(1.6 * tube), mat)
+                ball.set_transform(_translation(p))
 
     def add_result(self, result, corners=()) -> None:
         """Draw a :class:`~hrm_opt.result.Result`: nodes (or scan poses), closest pair,
@@ -215,7 +250,19 @@ class SceneView:
         elif kind == "reach":
             self.add_targets(result, name=f"{base}/targets")
         elif result.nodes is not None:
-            self.add_polyline(base, result.nodes, color)
+            self.add_polyline(base, result.nodes, color, tube=PATH_TUBE)
+        elif (result.stats or {}).get("failed_nodes"):
+            # a failed plan: the nodes as far as it got, and the corner that stopped it
+            stopped = np.asarray(result.stats["failed_nodes"], dtype=float)
+            self.add_polyline(f"{base}/stopped", stopped, color, tube=0.5 * PATH_TUBE)
+            c = result.stats.get("failed_corner")
+            if c is not None and 0 <= int(c) < len(stopped):
+                mark = self.vis[base]["failing_corner"]
+                mark.set_object(
+                    g.Sphere(0.03),
+                    g.MeshLambertMaterial(color=0xFF0000, opacity=0.6, transparent=True),
+                )
+                mark.set_transform(_translation(stopped[int(c)]))
         if result.reference is not None and len(result.reference) > 1:
             self.add_polyline("reference", result.reference, _color("reference"), 1.5)
         cert = result.certificate or {}
@@ -403,6 +450,10 @@ def _legend_row(result) -> tuple[str, str, str, str]:
     c = result.min_clearance_m
     if c is not None and math.isfinite(c):
         parts.append(f"clearance {c * 1e3:.1f} mm")
+    stats = result.stats or {}
+    if stats.get("failed_corner") is not None:
+        who = stats.get("failed_obstacle") or "an obstacle"
+        parts.append(f"stopped at T_{stats['failed_corner']} (3DSE vs {who}, red ball)")
     return result.method, method_color(result.method), result.status.value, ", ".join(parts)
 
 

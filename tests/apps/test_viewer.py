@@ -181,3 +181,62 @@ def test_the_page_has_the_problem_as_title_a_legend_and_plays_its_animation(html
     words = re.sub(r"<[^>]+>", " ", legend.group(0))
     assert "geometric" in words and "success" in words and "inflation" in words
     assert "collision" in words and " mm" in words
+
+
+def _pixels_near(png, hex_color: str, tol: float = 0.03, skip_top: int = 90) -> int:
+    """Pixels of a colour's hue (within ``tol`` of the hue circle; saturated and not dark:
+    the shading of lit surfaces changes brightness, not hue), below the legend's rows."""
+    import matplotlib.image as mpimg
+    from matplotlib.colors import rgb_to_hsv
+
+    hsv = rgb_to_hsv(mpimg.imread(png)[skip_top:, :, :3])
+    c = np.array([int(hex_color[i : i + 2], 16) / 255 for i in (1, 3, 5)])
+    h = rgb_to_hsv(c[None, None])[0, 0, 0]
+    d = np.abs(hsv[..., 0] - h)
+    d = np.minimum(d, 1.0 - d)
+    return int(np.sum((d < tol) & (hsv[..., 1] > 0.5) & (hsv[..., 2] > 0.3)))
+
+
+def _screenshot(html_file, tmp_path, name: str):
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
+    png = tmp_path / f"{name}.png"
+    cmd = [
+        exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader", "--no-first-run", "--disable-component-update",
+        f"--user-data-dir={tmp_path / ('profile_' + name)}", "--window-size=1000,700",
+        "--virtual-time-budget=5000", f"--screenshot={png}", html_file.as_uri(),
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert png.exists(), proc.stderr[-2000:]
+    return png
+
+
+def test_each_method_path_shows_in_its_colour(tmp_path):
+    """The default camera frames the posts; each method's node path is a tube in the
+    registry's colour, visible beside the legend's swatch."""
+    from hrm_opt.methods.registry import method_color
+
+    p = load_problem(ROOT / "problems" / "paper_cylinders.toml")
+    results = [solve(p, m) for m in ("geometric", "inflation")]
+    f = tmp_path / "pc.html"
+    view_results(p, results).save_html(f)
+    png = _screenshot(f, tmp_path, "pc")
+    for m in ("geometric", "inflation"):
+        n = _pixels_near(png, method_color(m))
+        assert n > 300, (m, n)
+
+
+def test_a_failed_result_shows_where_it_stopped(tmp_path):
+    """s_slot with geometric fails at corner T_2 against wall_a_ym: the legend says so and
+    a red ball marks the corner in the rendered scene."""
+    p = load_problem(ROOT / "problems" / "s_slot.toml")
+    r = solve(p, "geometric")
+    assert not r.success and r.stats["failed_corner"] == 2
+    assert r.stats["failed_obstacle"] == "wall_a_ym" and len(r.stats["failed_nodes"]) > 3
+    view = view_results(p, [r])
+    assert "stopped at T_2 (3DSE vs wall_a_ym" in view.legend[0][3]
+    f = tmp_path / "ss.html"
+    view.save_html(f)
+    assert _pixels_near(_screenshot(f, tmp_path, "ss"), "#ff0000") > 100

@@ -329,6 +329,13 @@ def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
         **ref.stats,
     }
     if not info["clear"]:
+        # where it stopped, for the viewer: the nodes as far as Algorithm 1 got, the
+        # corner whose 3DSE collides and the obstacle (not a path: nothing certified)
+        stats["failed_nodes"] = np.asarray(new_path.nodes, dtype=float).round(6).tolist()
+        if "corner" in info:
+            j = info.get("obstacle", -1)
+            stats["failed_corner"] = int(info["corner"])
+            stats["failed_obstacle"] = checker.scene.obstacles[j].name if j >= 0 else ""
         return PathPlan(
             None,
             Status.FAILED,
