@@ -82,6 +82,9 @@ class SceneView:
         self._robot_viz = None
         self._draw_obstacles()
         self._draw_robot(np.zeros(problem.robot.nq) if q is None else np.asarray(q, float))
+        # a neutral background: meshcat's blue gradient swallows blue paths
+        self.vis["/Background"].set_property("top_color", [0.97, 0.97, 0.97])
+        self.vis["/Background"].set_property("bottom_color", [0.80, 0.82, 0.84])
         self.frame_scene()
 
     # ------------------------------------------------------------------ scene
