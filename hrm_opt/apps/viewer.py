@@ -78,6 +78,8 @@ class SceneView:
         self.legend: list[tuple[str, str, str, str]] = []
         #: start the animation when the page opens (static pages)
         self.autoplay = False
+        #: an animation was set (the page then opens meshcat's controls, where it plays)
+        self.has_animation = False
         self.vis.delete()
         self._robot_viz = None
         self._draw_obstacles()
@@ -404,6 +406,7 @@ class SceneView:
                     i = int(np.searchsorted(t, tk, side="right")) - 1
                     frame[follow[0]].set_transform(_translation(follow[1][max(i, 0)]))
         self.vis.set_animation(anim, play=self.autoplay)
+        self.has_animation = True
         return len(frames)
 
     # ------------------------------------------------------------------ output
@@ -429,7 +432,10 @@ class SceneView:
             'font:13px sans-serif;color:#111">'
             f"<div><b>{html_lib.escape(self.problem.name)}</b></div>{rows}</div>"
         )
-        return page.replace('<div id="meshcat-pane">', box + '<div id="meshcat-pane">', 1)
+        page = page.replace('<div id="meshcat-pane">', box + '<div id="meshcat-pane">', 1)
+        if self.has_animation:  # its play button and time slider, without opening menus
+            page = page.replace("</body>", "<script>viewer.gui.open();</script></body>", 1)
+        return page
 
     def save_html(self, path) -> int:
         """Write :meth:`html` to ``path``; returns its size in bytes."""

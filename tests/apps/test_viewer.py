@@ -164,6 +164,7 @@ def test_the_page_has_the_problem_as_title_a_legend_and_plays_its_animation(html
     assert "<title>hrm_opt: paper_cylinders</title>" in text
     anim = [c for c in _commands(text) if c["type"] == "set_animation"]
     assert len(anim) == 1 and anim[0]["options"]["play"] is True
+    assert "<script>viewer.gui.open();</script>" in text  # play control and time slider shown
     exe = _chromium()
     if exe is None:
         pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
