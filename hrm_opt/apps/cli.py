@@ -473,7 +473,15 @@ def _cmd_view(args) -> int:
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, _end)
-    view = view_results(problem, results, timed=timed)
+    envelopes = None
+    if args.envelopes:
+        envelopes = [m.strip() for m in args.envelopes.split(",") if m.strip()]
+        missing = [m for m in envelopes if m not in {r.method for r in results}]
+        if missing:
+            raise BadInputError(
+                f"no --result of method {missing[0]!r} to draw the 3DSE of", field="--3dse"
+            )
+    view = view_results(problem, results, timed=timed, envelopes=envelopes)
     try:
         if args.html:
             saved = outputs.save_and_tell(args.html, "--html", view.save_html, ".html")
@@ -663,6 +671,9 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--result", action="append", metavar="R.json", help="a JSON result")
     view.add_argument("--html", metavar="FILE", help="write a static HTML file instead")
     view.add_argument("--animate", action="store_true", help="animate the first success")
+    view.add_argument("--3dse", dest="envelopes", metavar="METHODS",
+                      help="draw the 3DSE of the sharpest corners of these methods' paths "
+                      "(comma-separated; default: the first success)")  # fmt: skip
     view.add_argument("--no-wait", action="store_true", help=argparse.SUPPRESS)
     view.set_defaults(func=_cmd_view)
 

@@ -491,9 +491,11 @@ def _segment_transform(a, b) -> np.ndarray:
     return T
 
 
-def view_results(problem, results=(), timed=None, corners=None, pipeline_radius=None, vis=None):
-    """A :class:`SceneView` with results drawn, the 3DSE of ``corners`` of the first
-    result with nodes (default: its three sharpest corners), the pipeline (if
+def view_results(problem, results=(), timed=None, corners=None, pipeline_radius=None, vis=None,
+                 envelopes=None):  # fmt: skip
+    """A :class:`SceneView` with results drawn, the 3DSE of ``corners`` (default: the
+    three sharpest corners of each path) of the results whose method is in
+    ``envelopes`` (default: the first successful result with nodes), the pipeline (if
     ``pipeline_radius`` [m] is given, around the first result's reference) and the
     animation of ``timed`` (a :class:`~hrm_opt.timing.parametrize.TimedTrajectory`)."""
     view = SceneView(problem, vis=vis)
@@ -501,7 +503,8 @@ def view_results(problem, results=(), timed=None, corners=None, pipeline_radius=
     first_nodes = next((r for r in results if r.nodes is not None and r.success), None)
     for r in results:
         chosen = ()
-        if r is first_nodes and problem.task.kind == "traverse":
+        wanted = r is first_nodes if envelopes is None else r.method in envelopes
+        if wanted and r.nodes is not None and problem.task.kind == "traverse":
             if corners is None:
                 from hrm_opt.geometry.tracking import deflection_angles
 

@@ -241,3 +241,19 @@ def test_a_failed_result_shows_where_it_stopped(tmp_path):
     f = tmp_path / "ss.html"
     view.save_html(f)
     assert _pixels_near(_screenshot(f, tmp_path, "ss"), "#ff0000") > 100
+
+
+def test_the_3dse_is_drawn_for_the_methods_asked():
+    """By default the first success gets its corners' 3DSE; ``envelopes`` names methods
+    (a failed path too), each getting its own under ``methods/<name>/3dse``."""
+    p = load_problem(ROOT / "problems" / "paper_cylinders.toml")
+    results = [solve(p, m) for m in ("geometric", "inflation")]
+
+    def drawn(view):
+        paths = {c["path"] for c in _commands(view.html()) if c["type"] == "set_object"}
+        return {m for m in ("geometric", "inflation") if any(f"/{m}/3dse/" in x for x in paths)}
+
+    assert drawn(view_results(p, results)) == {"geometric"}
+    assert drawn(view_results(p, results, envelopes=["inflation"])) == {"inflation"}
+    both = view_results(p, results, envelopes=["inflation", "geometric"])
+    assert drawn(both) == {"geometric", "inflation"}
