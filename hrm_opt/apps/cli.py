@@ -12,6 +12,7 @@ import json
 import logging
 import math
 import re
+import statistics
 import sys
 import threading
 import time
@@ -268,6 +269,19 @@ def _print_reach(result) -> None:
     print(f"reached {reached} / {len(points)} targets (margin {margin * 1000:.1f} mm kept)")
     if math.isfinite(result.min_clearance_m):
         print(f"clearance    {_mm(result.min_clearance_m)}  (smallest over the reached targets)")
+    ok = [p for p in points if p.success]
+    if ok:
+        tip = max(p.position_error_m for p in ok)
+        line = f"tip error    max {tip * 1000:.3f} mm"
+        axes = [p.axis_error_deg for p in ok if math.isfinite(p.axis_error_deg)]
+        if axes and max(axes) > 0:
+            line += f"; axis error max {max(axes):.3f} deg"
+        print(line + " (over the reached targets)")
+    times = [p.time_s for p in points if p.time_s > 0]
+    if times:
+        per_cert = result.timings.get("certify_s", math.nan) / max(len(points), 1)
+        print(f"per target   IK {statistics.median(times) * 1000:.2f} ms (median) + certify "
+              f"{per_cert * 1000:.2f} ms")  # fmt: skip
 
 
 def _say(label: str, saved: outputs.SavedOutput, width: int = 12) -> None:
