@@ -254,6 +254,7 @@ def _no_loopback_sockets() -> str | None:
     return None
 
 
+@pytest.mark.slow  # 3-4 s: the full suite runs it
 def test_dask_local_matches_local_pool(tmp_path, capsys):
     pytest.importorskip("distributed", reason="dask[distributed] is not installed")
     why = _no_loopback_sockets()
@@ -320,6 +321,7 @@ def test_other_sqlite_db_untouched(tmp_path, capsys, kind):
     assert db.read_bytes() == before
 
 
+@pytest.mark.slow  # waits out a connection timeout / two batches (6-8 s)
 def test_dask_address_that_does_not_answer(tmp_path, capsys):
     pytest.importorskip("distributed", reason="dask[distributed] is not installed")
     db = tmp_path / "never.sqlite"
@@ -368,11 +370,11 @@ def test_a_reach_problem_is_stored_and_reported(tmp_path, capsys):
     """A reach run is stored like a scan run: its status, clearance and the per-target
     outcomes in the result; the report groups it by method."""
     db = tmp_path / "reach.sqlite"
-    args = ["reach_rows", "--methods", "qp,nlp", "--db", db, "--workers", "1", "--quiet"]
+    args = ["reach_rows", "--methods", "qp,auto", "--db", db, "--workers", "1", "--quiet"]
     assert main("batch", *args) in (0, 1)
     with ResultStore(db, readonly=True) as store:
         got = {r["method"]: r for r in store.rows()}
-        assert set(got) == {"qp", "nlp"}
+        assert set(got) == {"qp", "auto"}
         for row in got.values():
             assert row["status"] == "success", row["message"]
             assert row["min_clearance_m"] >= 0.005
@@ -382,7 +384,7 @@ def test_a_reach_problem_is_stored_and_reported(tmp_path, capsys):
     capsys.readouterr()
     assert main("report", db) == 0
     out = capsys.readouterr().out
-    assert "qp" in out and "nlp" in out and "100.0%" in out
+    assert "qp" in out and "auto" in out and "100.0%" in out
 
 
 def test_no_side_files_are_left_after_a_clean_finish(tmp_path, capsys):

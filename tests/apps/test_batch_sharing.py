@@ -152,6 +152,7 @@ def _mine(out: str) -> int:
     return int(line.split(" by this process")[0].rsplit("(", 1)[1])
 
 
+@pytest.mark.slow  # waits out a connection timeout / two batches (6-8 s)
 def test_two_batches_share_the_work(tmp_path):
     """Two batch processes on one database: every run computed exactly once, the work
     split between them, both summaries counting what each did and what the other did."""
@@ -227,6 +228,7 @@ def test_claim_of_a_dead_batch_is_taken_over(tmp_path, capsys):
         assert store.claims() == []
 
 
+@pytest.mark.slow  # 3-4 s: the full suite runs it
 def test_claim_of_a_live_batch_is_waited_for_then_taken_over_when_it_dies(tmp_path, capsys):
     db = tmp_path / "r.sqlite"
     ids = _plan_ids("0..1")

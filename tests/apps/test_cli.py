@@ -398,6 +398,7 @@ def test_a_live_view_ends_its_server_on_sigterm():
         raise AssertionError(f"the meshcat server still listens on port {port}")
 
 
+@pytest.mark.slow  # 3-4 s: the full suite runs it
 def test_a_scan_summary_speaks_of_scan_points_with_units():
     """A scan's summary: points reached, tip and axis errors, joint motion and the
     per-point time split; no traverse-only lines (goal tip error, deviation); the

@@ -88,6 +88,7 @@ def assert_gone(pid: int, within_s: float = 10.0) -> None:
     pytest.fail(f"the run (pid {pid}) outlived its fork server")
 
 
+@pytest.mark.slow  # 3-4 s: the full suite runs it
 def test_a_dead_server_is_a_lost_run_then_a_new_server(monkeypatch):
     server = ForkServer()
     try:

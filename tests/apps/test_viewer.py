@@ -55,6 +55,7 @@ def _orange_pixels(png) -> int:
     return int(np.sum((hue < 0.04) & (hsv[..., 1] > 0.6) & (hsv[..., 2] > 0.35)))
 
 
+@pytest.mark.slow  # 6-7 s: the full suite runs it (make test-fast: the legend test)
 def test_scene_renders_in_chromium(html, tmp_path):
     exe = _chromium()
     if exe is None:
@@ -171,7 +172,7 @@ def test_the_page_has_the_problem_as_title_a_legend_and_plays_its_animation(html
     cmd = [
         exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
         "--enable-unsafe-swiftshader", "--no-first-run", "--disable-component-update",
-        f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=3000",
+        f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=1000",
         "--dump-dom", f.as_uri(),
     ]  # fmt: skip
     dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
@@ -214,6 +215,7 @@ def _screenshot(html_file, tmp_path, name: str):
     return png
 
 
+@pytest.mark.slow  # 3-4 s: the full suite runs it
 def test_each_method_path_shows_in_its_colour(tmp_path):
     """The default camera frames the posts; each method's node path is a tube in the
     registry's colour, visible beside the legend's swatch."""
@@ -229,6 +231,7 @@ def test_each_method_path_shows_in_its_colour(tmp_path):
         assert n > 300, (m, n)
 
 
+@pytest.mark.slow  # 3-4 s: the full suite runs it
 def test_a_failed_result_shows_where_it_stopped(tmp_path):
     """s_slot with geometric fails at corner T_2 against wall_a_ym: the legend says so and
     a red ball marks the corner in the rendered scene."""

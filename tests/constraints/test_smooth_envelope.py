@@ -55,7 +55,8 @@ def test_smooth_clearance_is_conservative(alpha, L, r, seed):
     assert np.all(g[~inside] <= sd[~inside] + tol)
 
 
-SLOW = pytest.mark.slow  # 6-8 s each: the full suite runs them, `make test-fast` one corner
+# 6-13 s each: the full suite runs them (make test-fast: the general case above)
+SLOW = pytest.mark.slow
 
 
 @pytest.mark.parametrize(
@@ -64,7 +65,7 @@ SLOW = pytest.mark.slow  # 6-8 s each: the full suite runs them, `make test-fast
         pytest.param(60, 0.1, 0.02, marks=SLOW),
         pytest.param(85, 0.1285, 0.05, marks=SLOW),
         pytest.param(95, 0.1, 0.03, marks=SLOW),
-        (120, 0.1, 0.02),
+        pytest.param(120, 0.1, 0.02, marks=SLOW),
     ],
 )
 def test_smooth_clearance_is_conservative_around_the_end_joints(alpha_deg, L, r):

@@ -55,7 +55,7 @@ from ..conftest import ROOT
 
 #: wall-clock cap of one case [s]: loading, checks and (for some) a solve
 CASE_CAP_S = 30.0
-FAST_EXAMPLES = 400
+FAST_EXAMPLES = 150
 SLOW_EXAMPLES = 1500
 
 #: numbers that break naive code: non-finite, overflowing, tiny, zero, negative
@@ -241,7 +241,7 @@ def time_cap(seconds: float):
 CHEAP = {
     "traverse": ("inflation", {"time_limit": 0.3, "attempts": 1}),
     "scan": ("heuristic", {"heuristic_iterations": 30}),
-    "reach": ("heuristic", {"heuristic_iterations": 30}),
+    "reach": ("heuristic", {"heuristic_iterations": 30, "restarts": 0}),
 }
 
 
