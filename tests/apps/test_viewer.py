@@ -55,42 +55,37 @@ def _orange_pixels(png) -> int:
     return int(np.sum((hue < 0.04) & (hsv[..., 1] > 0.6) & (hsv[..., 2] > 0.35)))
 
 
-@pytest.mark.slow  # 6-7 s: the full suite runs it (make test-fast: the legend test)
-def test_scene_renders_in_chromium(html, tmp_path):
+def _chromium_cmd(tmp_path, name: str, *args: str) -> list[str]:
+    """Headless Chromium (software WebGL) with its own profile, then ``args``; skips the
+    test without Chromium."""
     exe = _chromium()
     if exe is None:
         pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
-    f, _ = html
-    png = tmp_path / "shot.png"
-    cmd = [
+    return [
         exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
         "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-quic",
         "--no-first-run", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=800,600",
-        "--virtual-time-budget=5000", f"--screenshot={png}", f.as_uri(),
+        f"--user-data-dir={tmp_path / ('profile_' + name)}", *args,
     ]  # fmt: skip
+
+
+def _screenshot(html_file, tmp_path, name: str, size: str = "1000,700"):
+    """A Chromium screenshot of a static page (5 s of virtual time to render)."""
+    png = tmp_path / f"{name}.png"
+    cmd = _chromium_cmd(tmp_path, name, f"--window-size={size}", "--virtual-time-budget=5000",
+                        f"--screenshot={png}", html_file.as_uri())  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert png.exists(), proc.stderr[-2000:]
+    return png
+
+
+@pytest.mark.slow  # 6-7 s: the full suite runs it (make test-fast: the legend test)
+def test_scene_renders_in_chromium(html, tmp_path):
+    f, _ = html
+    png = _screenshot(f, tmp_path, "shot", size="800,600")
     n = _orange_pixels(png)
     print(f"\narm-coloured pixels in the 800x600 screenshot: {n}")
     assert n > 2000, "the arm is not visible: the scene did not render"
-
-
-REACH = """
-name = "r"
-[robot]
-urdf = "models/urdf/hrm16.urdf"
-[[obstacles]]
-type = "cylinder"
-name = "post"
-center = [0.55, 0.22, 0.0]
-axis = [0, 0, 1]
-radius = 0.03
-length = 0.6
-[task]
-kind = "reach"
-targets = [[0.85, 0.1, 0.1], [0.8, -0.2, 0.0], [3.0, 0.0, 0.0]]
-"""
 
 
 def _green_pixels(png) -> int:
@@ -117,9 +112,10 @@ def test_a_reach_result_shows_its_targets_and_steps_through_them(tmp_path):
     the animation holds one configuration per reached target, with the marker on its
     target; rendered by Chromium, the targets show."""
     from hrm_opt.apps.viewer import TARGET_MISSED, TARGET_REACHED
-    from hrm_opt.problem.problem import parse_problem
 
-    p = parse_problem(REACH, source="r.toml")
+    from ..methods.test_reach import TARGETS, _problem
+
+    p = _problem(TARGETS.replace("[0.9, 0.05, -0.15]", "[3.0, 0.0, 0.0]"))  # the last: too far
     r = solve(p, "qp")
     assert [pt.success for pt in r.points] == [True, True, False]
     view = view_results(p, [r])
@@ -139,19 +135,7 @@ def test_a_reach_result_shows_its_targets_and_steps_through_them(tmp_path):
     assert seen == {tuple(np.round(t, 6)) for t in p.task.targets[:2]}
     f = tmp_path / "reach.html"
     view_results(p, [r]).save_html(f)
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
-    png = tmp_path / "reach.png"
-    cmd = [
-        exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader", "--disable-background-networking", "--disable-quic",
-        "--no-first-run", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'profile'}", "--window-size=800,600",
-        "--virtual-time-budget=5000", f"--screenshot={png}", f.as_uri(),
-    ]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert png.exists(), proc.stderr[-2000:]
+    png = _screenshot(f, tmp_path, "reach", size="800,600")
     assert _orange_pixels(png) > 2000, "the arm is not visible"
     assert _green_pixels(png) > 20, "the reached targets are not visible"
 
@@ -166,15 +150,7 @@ def test_the_page_has_the_problem_as_title_a_legend_and_plays_its_animation(html
     anim = [c for c in _commands(text) if c["type"] == "set_animation"]
     assert len(anim) == 1 and anim[0]["options"]["play"] is True
     assert "<script>viewer.gui.open();</script>" in text  # play control and time slider shown
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
-    cmd = [
-        exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader", "--no-first-run", "--disable-component-update",
-        f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=1000",
-        "--dump-dom", f.as_uri(),
-    ]  # fmt: skip
+    cmd = _chromium_cmd(tmp_path, "dom", "--virtual-time-budget=1000", "--dump-dom", f.as_uri())
     dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120).stdout
     import re
 
@@ -197,22 +173,6 @@ def _pixels_near(png, hex_color: str, tol: float = 0.03, skip_top: int = 90) -> 
     d = np.abs(hsv[..., 0] - h)
     d = np.minimum(d, 1.0 - d)
     return int(np.sum((d < tol) & (hsv[..., 1] > 0.5) & (hsv[..., 2] > 0.3)))
-
-
-def _screenshot(html_file, tmp_path, name: str):
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("no Chromium found (.ci/run installs Debian's chromium with apt-get)")
-    png = tmp_path / f"{name}.png"
-    cmd = [
-        exe, "--headless", "--no-sandbox", "--disable-gpu", "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader", "--no-first-run", "--disable-component-update",
-        f"--user-data-dir={tmp_path / ('profile_' + name)}", "--window-size=1000,700",
-        "--virtual-time-budget=5000", f"--screenshot={png}", html_file.as_uri(),
-    ]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert png.exists(), proc.stderr[-2000:]
-    return png
 
 
 @pytest.mark.slow  # 3-4 s: the full suite runs it
