@@ -24,39 +24,17 @@ METHODS = ("inflation", "geometric", "nlp", "sqp")
 
 
 def overview_plot(problem, results, path) -> None:
-    """Top view (x-y) of the obstacles and every method's node path [m]."""
+    """Top view of the obstacles and every method's path with its swept link radius, one
+    panel per method (:func:`hrm_opt.apps.plots.overview_figure`), written to ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from hrm_opt.methods.registry import method_color
+    from hrm_opt.apps.plots import overview_figure, save_figure
 
-    fig, ax = plt.subplots(figsize=(9, 4.2))
-    for o in problem.scene.obstacles:
-        v, f = o.triangles(32)
-        tri = v[f][:, :, :2]
-        for t in tri[:: max(1, len(tri) // 400)]:
-            ax.fill(t[:, 0], t[:, 1], color="0.6", lw=0, alpha=0.5)
-    for r in results:
-        c = method_color(r.method)
-        if r.reference is not None and r.method == "geometric":
-            ref = np.asarray(r.reference)
-            ax.plot(ref[:, 0], ref[:, 1], ":", color="0.3", lw=1, label="reference (OMPL)")
-        if r.nodes is not None:
-            n = np.asarray(r.nodes)
-            tag = "ok" if r.success else r.status.value
-            ax.plot(n[:, 0], n[:, 1], "o-", color=c, ms=3, lw=1.5,
-                    label=f"{r.method} ({tag}, {1e3 * r.path_length_m:.0f} mm)")  # fmt: skip
-    g = problem.task.goal
-    ax.plot(g[0], g[1], "k*", ms=10, label="goal")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"{problem.name}: node paths of the methods (top view)")
-    ax.legend(loc="upper left", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig = overview_figure(problem, results)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

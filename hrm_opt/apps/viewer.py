@@ -23,28 +23,29 @@ from pathlib import Path
 import numpy as np
 
 from hrm_opt._files import atomic_write_text
+from hrm_opt.apps.style import COLORS, hex_int, method_color, rgb
 
 __all__ = ["SceneView", "ARM_COLOR", "view_results"]
 
-#: colour of the arm's links (the browser test looks for it)
-ARM_COLOR = (0.95, 0.55, 0.05)
+#: colour of the arm's links, ``(r, g, b)`` in [0, 1] (the browser test looks for it)
+ARM_COLOR = rgb(COLORS["arm"])
 #: radius of the tube drawn along a method's node path [m]
 PATH_TUBE = 0.01
 #: reach targets: reached (certified), missed, no result
-TARGET_REACHED, TARGET_MISSED, TARGET_PLAIN = 0x2CA02C, 0xD62728, 0x7F7F7F
-OBSTACLE_COLOR = 0x8C9AA8
+TARGET_REACHED, TARGET_MISSED, TARGET_PLAIN = (
+    hex_int(COLORS[k]) for k in ("reached", "missed", "plain")
+)
+OBSTACLE_COLOR = hex_int(COLORS["obstacle"])
+#: the failing corner and closest pair of a failed result, the 3DSE on request, the
+#: marker on the reach target shown, the virtual guiding pipeline
+FAILURE_COLOR, ENVELOPE_COLOR, HIGHLIGHT_COLOR, PIPELINE_COLOR = (
+    hex_int(COLORS[k]) for k in ("failure", "envelope", "highlight", "pipeline")
+)
 
 
 def _color(method: str) -> int:
     """A method's registered display colour as ``0xRRGGBB``."""
-    from hrm_opt.methods.registry import method_color
-
-    return int(method_color(method)[1:], 16)
-
-
-def _rgb_int(c) -> int:
-    r, g, b = (int(round(255 * x)) for x in c)
-    return (r << 16) | (g << 8) | b
+    return hex_int(method_color(method))
 
 
 class SceneView:
@@ -265,7 +266,7 @@ class SceneView:
                 mark = self.vis[base]["failing_corner"]
                 mark.set_object(
                     g.Sphere(0.03),
-                    g.MeshLambertMaterial(color=0xFF0000, opacity=0.6, transparent=True),
+                    g.MeshLambertMaterial(color=FAILURE_COLOR, opacity=0.6, transparent=True),
                 )
                 mark.set_transform(_translation(stopped[int(c)]))
         if result.reference is not None and len(result.reference) > 1:
@@ -275,11 +276,11 @@ class SceneView:
         if len(pair) == 2 and all(p is not None for p in pair):
             pts = np.asarray(pair, dtype=float).T.copy()
             self.vis[base]["closest_pair"].set_object(
-                g.Line(g.PointsGeometry(pts), g.LineBasicMaterial(color=0xFF0000, linewidth=4))
+                g.Line(g.PointsGeometry(pts), g.LineBasicMaterial(color=FAILURE_COLOR, linewidth=4))
             )
             for k, p in enumerate(pair):
                 ball = self.vis[base]["closest_pair"][f"p{k}"]
-                ball.set_object(g.Sphere(0.006), g.MeshLambertMaterial(color=0xFF0000))
+                ball.set_object(g.Sphere(0.006), g.MeshLambertMaterial(color=FAILURE_COLOR))
                 ball.set_transform(_translation(p))
         if corners and result.nodes is not None:
             self.add_envelopes(result.nodes, corners, name=f"{base}/3dse")
@@ -336,7 +337,7 @@ class SceneView:
             ring = self.vis["current_target"]
             ring.set_object(
                 g.Sphere(0.016),
-                g.MeshLambertMaterial(color=0xFFD700, opacity=0.45, transparent=True),
+                g.MeshLambertMaterial(color=HIGHLIGHT_COLOR, opacity=0.45, transparent=True),
             )
             marks = ("current_target", np.repeat(targets[shown], 2, axis=0))
         self.animate(t, q, fps=fps, follow=marks)
@@ -359,7 +360,7 @@ class SceneView:
             v, f = env.mesh(120)
             self.vis[name][f"T{i}"].set_object(
                 g.TriangularMeshGeometry(np.asarray(v, float), np.asarray(f, np.int32)),
-                g.MeshLambertMaterial(color=0x22AA66, opacity=opacity, transparent=True),
+                g.MeshLambertMaterial(color=ENVELOPE_COLOR, opacity=opacity, transparent=True),
             )
 
     def add_pipeline(self, polyline, radius: float, opacity: float = 0.2) -> None:
@@ -367,7 +368,7 @@ class SceneView:
         polyline (one cylinder per segment, spheres at the joints)."""
         import meshcat.geometry as g
 
-        mat = g.MeshLambertMaterial(color=0x9467BD, opacity=opacity, transparent=True)
+        mat = g.MeshLambertMaterial(color=PIPELINE_COLOR, opacity=opacity, transparent=True)
         P = np.asarray(polyline, dtype=float)
         step = max(1, len(P) // 60)
         P = P[::step] if len(P) > 2 else P
@@ -448,8 +449,6 @@ class SceneView:
 
 def _legend_row(result) -> tuple[str, str, str, str]:
     """``(method, "#rrggbb", status, summary with units)`` of a result for the legend."""
-    from hrm_opt.methods.registry import method_color
-
     parts = []
     points = list(getattr(result, "points", None) or [])
     if points:

@@ -129,7 +129,7 @@ register_method(
     "reach",
     ReachOptions,
     solve_qp_reach,
-    color="#ff7f0e",
+    color="#e377c2",
     summary="collision-free differential IK per target, QPs through qpsolvers",
     needs_free_start=False,
 )

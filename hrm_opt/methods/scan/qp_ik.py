@@ -238,6 +238,6 @@ register_method(
     "scan",
     ScanOptions,
     solve_qp_scan,
-    color="#ff7f0e",
+    color="#e377c2",
     summary="differential IK with velocity dampers, QPs through qpsolvers",
 )

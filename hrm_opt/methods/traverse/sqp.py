@@ -668,7 +668,7 @@ register_method(
     "traverse",
     SqpOptions,
     solve_sqp,
-    color="#ff7f0e",
+    color="#e377c2",
     summary="the same path problem by trust-region SQP, QPs through qpsolvers",
     prebuild=lambda problem, options=None, seed=0: prebuild_path_problem(
         problem, as_options(SqpOptions, options, "methods.sqp"), seed, get_solver
