@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOK_DIR = ROOT / "notebooks"
 SOURCES = sorted(p.stem for p in (Path(__file__).parent / "notebooks").glob("[0-9]*.py"))
 
-#: the first cell of every notebook: the repository root as working folder, small figures
+#: the first code cell of every notebook: the repository root as working folder, small figures
 SETUP = """\
 import os
 from pathlib import Path
@@ -54,13 +54,15 @@ _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
 def cells_of(name: str) -> list:
-    """The cell sources of one notebook (``SETUP`` first)."""
+    """The cell sources of one notebook (``SETUP`` after the opening question)."""
     sys.path.insert(0, str(Path(__file__).parent))
     try:
         mod = importlib.import_module(f"notebooks.{name}")
     finally:
         sys.path.pop(0)
-    return [("code", SETUP, ["setup"]), *mod.CELLS]
+    cells = list(mod.CELLS)
+    head = cells[:1] if cells and cells[0][0] == "md" else []
+    return [*head, ("code", SETUP, ["setup"]), *cells[len(head) :]]
 
 
 def build(name: str):

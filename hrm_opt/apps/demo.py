@@ -18,8 +18,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 METHODS = ("inflation", "geometric", "nlp", "sqp")
 
 

@@ -333,24 +333,28 @@ def draw_result(
                 label=f"failing corner T{int(corner)}", zorder=4)  # fmt: skip
 
 
-def _limits(problem: Any, results: Any, plane: str, pad: float = 0.03):
-    """``(lo, hi)`` [mm] of the obstacles, the goal and the drawn paths, ``pad`` [m] beyond
-    them, on the plane's two axes."""
+def _limits(problem: Any, results: Any, plane: str, pad: float = 0.03, around: float = 0.15):
+    """``(lo, hi)`` [mm] of what a plane view shows on its two axes: the paths and the goal
+    with ``around`` [m] of their surroundings, within the box of the obstacles, goal and
+    paths grown by ``pad`` [m] (without paths: that whole box)."""
     i, j = _plane(plane)
-    pts = []
+    paths = []
     goal = getattr(problem.task, "goal", None)
     if goal is not None:
-        pts.append(np.asarray(goal, float)[None])
-    for o in problem.scene.obstacles:
-        pts.append(o.triangles(8)[0])
+        paths.append(np.asarray(goal, float)[None])
     for r in results:
         P = _tip_path(problem, r)
         if P is not None:
-            pts.append(P)
-    if not pts:
+            paths.append(P)
+    scene = [o.triangles(8)[0] for o in problem.scene.obstacles]
+    if not paths and not scene:
         return None
-    X = np.concatenate(pts)[:, (i, j)]
-    return (X.min(axis=0) - pad) * MM, (X.max(axis=0) + pad) * MM
+    X = np.concatenate(paths + scene)[:, (i, j)]
+    lo, hi = X.min(axis=0) - pad, X.max(axis=0) + pad
+    if len(paths) > (goal is not None):  # at least one path: its neighbourhood only
+        Y = np.concatenate(paths)[:, (i, j)]
+        lo, hi = np.maximum(lo, Y.min(axis=0) - around), np.minimum(hi, Y.max(axis=0) + around)
+    return lo * MM, hi * MM
 
 
 def _frame(ax: Any, problem: Any, results: Any, plane: str) -> None:
@@ -439,7 +443,7 @@ def overview_figure(problem: Any, results: Any, *, plane: str = "xy", columns: i
         else float(np.clip((lim[1][1] - lim[0][1]) / (lim[1][0] - lim[0][0]), 0.2, 2.0))
     )
     width = 4.6 if cols > 1 else 7.0
-    size = (width * cols, ((width - 0.7) * ratio + 0.4) * rows + 0.6)  # [in]
+    size = (width * cols, ((width - 0.7) * ratio + 0.55) * rows + 0.6)  # [in]
     fig, axs = plt.subplots(rows, cols, figsize=size, squeeze=False, sharex=True, sharey=True,
                             layout="constrained")  # fmt: skip
     for k, ax in enumerate(axs.flat):
@@ -514,29 +518,29 @@ def plot_clearance_profiles(
     ax: Any, problem: Any, results: Any, margin: float | None = None
 ) -> Any:
     """Clearance [mm] over base travel ``d_B`` [mm] for each result with a motion, in the
-    methods' colours and dash patterns, with the margin as a red line."""
+    methods' colours and dash patterns, with ``margin`` [m] as a red line (default: the
+    task's margin, else 0, where the certifier calls contact)."""
     from hrm_opt.apps.style import COLORS, LINE_STYLES, method_color
     from hrm_opt.certify.certifier import Certifier
 
     cert = Certifier(problem)
-    k = 0
+    k, lows, highs = 0, [], []
     for r in results:
         d, c = clearance_profile(problem, r, certifier=cert)
         if not len(d):
             continue
+        lows.append(c.min())
+        highs.append(c.max())
         ax.plot(d * MM, c * MM, color=method_color(r.method), ls=LINE_STYLES[k % len(LINE_STYLES)],
                 lw=1.4, label=r.method)  # fmt: skip
         k += 1
-    if margin is None:
-        margin = getattr(problem, "margin", None)
-    if margin is not None:
-        ax.axhline(
-            MM * margin,
-            color=COLORS["margin"],
-            lw=0.8,
-            ls="--",
-            label=f"margin {MM * margin:.0f} mm",
-        )
+    if margin is None:  # a reach task has its own; a traverse's certifier checks contact
+        margin = getattr(problem.task, "margin", 0.0)
+    what = f"margin {MM * margin:.0f} mm" if margin > 0 else "contact (0 mm)"
+    ax.axhline(MM * margin, color=COLORS["margin"], lw=0.8, ls="--", label=what)
+    if lows:  # the approach from outside is far from everything: keep the tight part in view
+        top = min(max(highs), max(0.05, 5 * max(min(lows), 0.0)))
+        ax.set_ylim(MM * min(min(lows), margin) - 3.0, MM * top)
     ax.set_xlabel("base travel d_B [mm]")
     ax.set_ylabel("clearance [mm]")
     ax.legend(fontsize=7)

@@ -210,14 +210,20 @@ def write_csv(path: str | Path, rows: Sequence[GroupSummary], group_by: Sequence
 
 def plot_summary(path: str | Path, rows: Sequence[GroupSummary], group_by: Sequence[str]) -> None:
     """Bars per group: success rate [%], median path length [mm] and median solve time [s],
-    the latter two with a whisker up to the 95th percentile (matplotlib, Agg backend)."""
+    the latter two with a whisker up to the 95th percentile, in the methods' colours when
+    grouped by method (matplotlib, Agg backend)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from hrm_opt.apps.style import method_color
+
     labels = ["\n".join(r.key) for r in rows]
     x = np.arange(len(rows))
+    # grouped by method: each bar in its method's colour (the viewer's and the figures')
+    k = list(group_by).index("method") if "method" in group_by else None
+    colors = [method_color(r.key[k]) if k is not None else "tab:blue" for r in rows]
     fig, axes = plt.subplots(1, 3, figsize=(max(9.0, 1.0 + 1.1 * len(rows) * 3), 4.2))
     panels = [
         ("success rate [%]", [100 * r.success_rate for r in rows], None),
@@ -234,7 +240,7 @@ def plot_summary(path: str | Path, rows: Sequence[GroupSummary], group_by: Seque
         if p95 is not None:
             up = np.nan_to_num(np.asarray(p95, float)) - med
             yerr = [np.zeros_like(up), np.clip(up, 0, None)]
-        ax.bar(x, med, yerr=yerr, capsize=3, color="tab:blue")
+        ax.bar(x, med, yerr=yerr, capsize=3, color=colors)
         ax.set_title(title, fontsize=10)
         ax.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
         ax.grid(axis="y", alpha=0.3)
