@@ -138,8 +138,8 @@ def test_no_method_wears_the_arms_colour_and_methods_of_a_kind_differ():
     from hrm_opt.methods.registry import registered_methods
 
     arm_hue = rgb_to_hsv(np.array(style.rgb(style.COLORS["arm"])))[0]
-    for kind in ("traverse", "scan", "reach"):
-        colors = [m.color for m in registered_methods(kind)]
+    for kind in ("traverse", "scan", "reach"):  # the shipped methods (other tests add toys)
+        colors = [m.color for m in registered_methods(kind) if m.module.startswith("hrm_opt.")]
         assert len(set(colors)) == len(colors), kind
         for c in colors:
             h, s, _ = rgb_to_hsv(np.array(style.rgb(c)))
