@@ -196,12 +196,18 @@ def draw_obstacles(ax: Any, problem: Any, plane: str = "xy", resolution: int = 3
 
     i, j = _plane(plane)
     tris = []
+    c = COLORS["obstacle"]
     for o in problem.scene.obstacles:
+        if o.kind == "points":  # a sensed cloud: its points
+            w = o.world_points
+            ax.scatter(w[:, i] * MM, w[:, j] * MM, s=0.5, color=c, lw=0, rasterized=True)
+            continue
         v, f = o.triangles(resolution)
         tris.append(v[f][:, :, (i, j)] * MM)
     if not tris:
+        ax.autoscale_view()
+        _label_axes(ax, plane)
         return None
-    c = COLORS["obstacle"]
     coll = PolyCollection(np.concatenate(tris), facecolors=c, edgecolors=c, linewidths=0.3)
     coll.set_label("obstacles")
     ax.add_collection(coll)

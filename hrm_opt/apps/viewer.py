@@ -116,7 +116,7 @@ class SceneView:
 
     def _draw_obstacles(self) -> None:
         """Primitives for spheres, boxes and cylinders (a few bytes each), triangle
-        meshes for capsules and meshes."""
+        meshes for capsules and meshes, points for point clouds."""
         import meshcat.geometry as g
 
         mat = g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.9, transparent=False)
@@ -132,6 +132,13 @@ class SceneView:
                 # meshcat's cylinder runs along its local y axis, ours along z
                 node.set_object(g.Cylinder(o.length, o.radius), mat)
                 T = T @ np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
+            elif o.kind == "points":  # a sensed cloud: its points, a voxel wide
+                pts = np.asarray(o.points, dtype=np.float32).T
+                node.set_object(
+                    g.PointsGeometry(pts),
+                    g.PointsMaterial(size=max(2.0 * float(o.resolution), 0.003),
+                                     color=OBSTACLE_COLOR),
+                )  # fmt: skip
             else:
                 v, f = o.triangles(24)
                 node.set_object(

@@ -4,7 +4,8 @@ The planners see obstacles through :mod:`hrm_opt.geometry.scene` (coal geometry,
 signed distances, a broad phase, a winding-number inside test). The certifier must not
 share any of that - a bug there would fool planner and certifier alike - so it reads
 only each obstacle's plain data (``kind``, ``name``, ``position``, ``rotation`` and
-``radius`` / ``length`` / ``size`` / ``vertices``, ``faces``, ``convex``) and builds:
+``radius`` / ``length`` / ``size`` / ``vertices``, ``faces``, ``convex`` / ``points``,
+``resolution``) and builds:
 
 * its own coal geometry of every obstacle (:func:`coal_geometry`);
 * its own axis-aligned bounds from the plain shape data (:attr:`CertObstacle.lower`,
@@ -19,7 +20,9 @@ only each obstacle's plain data (``kind``, ``name``, ``position``, ``rotation`` 
   that hold the shape (:attr:`CertObstacle.boxes`): the shape's own box for a box or
   cylinder, the vertices' box for a convex mesh, and for a closed mesh oriented boxes
   (principal axes) of groups of neighbouring triangles (a median split of their
-  centroids), since coal measures the distance to a closed mesh's triangles.
+  centroids), since coal measures the distance to a closed mesh's triangles; for a point
+  cloud (coal's ``OcTree`` of its points, ``resolution`` wide voxels) the boxes of groups
+  of points, grown by a voxel's diagonal.
 """
 
 from __future__ import annotations
@@ -55,6 +58,9 @@ def coal_geometry(kind: str, o) -> coal.CollisionGeometry:
         return coal.Cylinder(float(o.radius), float(o.length))
     if kind == "box":
         return coal.Box(*(float(s) for s in o.size))
+    if kind == "points":  # voxels ``resolution`` wide that hold the points
+        pts = np.ascontiguousarray(o.points, dtype=float)
+        return coal.makeOctree(pts, float(o.resolution))
     if kind == "mesh":
         v = np.asarray(o.vertices, dtype=float)
         f = np.asarray(o.faces, dtype=np.int64)
@@ -90,6 +96,9 @@ def _local_bounds(kind: str, o) -> tuple[np.ndarray, np.ndarray]:
     if kind == "box":
         half = 0.5 * np.asarray(o.size, dtype=float)
         return -half, half
+    if kind == "points":  # a voxel holding a point reaches up to one voxel edge beyond it
+        p, res = np.asarray(o.points, dtype=float), float(o.resolution)
+        return p.min(axis=0) - res, p.max(axis=0) + res
     v = np.asarray(o.vertices, dtype=float)
     return v.min(axis=0), v.max(axis=0)
 
@@ -173,6 +182,13 @@ def _bounding_volumes(kind: str, o, lo: np.ndarray, hi: np.ndarray) -> dict:
     if kind == "mesh" and not bool(getattr(o, "convex", False)):
         v = np.asarray(o.vertices, dtype=float)
         return _triangle_boxes(v[np.asarray(o.faces, dtype=np.int64)])
+    if kind == "points":  # boxes of groups of points, grown to hold their voxels
+        p = np.asarray(o.points, dtype=float)
+        vol = _triangle_boxes(np.repeat(p[:, None, :], 3, axis=1))
+        grow = np.sqrt(3.0) * float(o.resolution) * np.array([-1.0, 1.0])[:, None]
+        vol["boxes"] = vol["boxes"] + grow
+        vol["sub_boxes"] = vol["sub_boxes"] + grow
+        return vol
     return box
 
 
@@ -279,17 +295,23 @@ _MESHES_KEPT = 64
 
 
 def _mesh_parts(kind: str, o, lo: np.ndarray, hi: np.ndarray) -> tuple:
-    """``(geometry, triangles, volumes)`` of a mesh (volumes: :func:`_bounding_volumes`),
-    built once per content (vertices, faces, convexity)."""
-    v = np.ascontiguousarray(o.vertices, dtype=float)
-    f = np.ascontiguousarray(o.faces, dtype=np.int64)
-    convex = bool(getattr(o, "convex", False))
+    """``(geometry, triangles, volumes)`` of a mesh or a point cloud (volumes:
+    :func:`_bounding_volumes`), built once per content (vertices, faces, convexity; points,
+    resolution)."""
+    if kind == "points":
+        v = np.ascontiguousarray(o.points, dtype=float)
+        f = np.array([float(o.resolution)])
+        convex = None
+    else:
+        v = np.ascontiguousarray(o.vertices, dtype=float)
+        f = np.ascontiguousarray(o.faces, dtype=np.int64)
+        convex = bool(getattr(o, "convex", False))
     digest = hashlib.blake2b(v.tobytes(), digest_size=16)
     digest.update(f.tobytes())
-    key = (convex, v.shape, f.shape, digest.hexdigest())
+    key = (kind, convex, v.shape, f.shape, digest.hexdigest())
     parts = _MESHES.get(key)
     if parts is None:
-        tris = None if convex else v[f]
+        tris = None if convex or kind == "points" else v[f]
         volumes = _bounding_volumes(kind, o, lo, hi)
         for a in (tris, *volumes.values()):
             if isinstance(a, np.ndarray):
@@ -315,7 +337,7 @@ def cert_obstacles(scene) -> list[CertObstacle]:
                             for z in (lo[2], hi[2])])  # fmt: skip
         world = corners @ R.T + pos
         closed = kind == "mesh" and not bool(getattr(o, "convex", False))
-        if kind == "mesh":
+        if kind in ("mesh", "points"):
             geometry, tris, volumes = _mesh_parts(kind, o, lo, hi)
         else:
             geometry, tris, volumes = (

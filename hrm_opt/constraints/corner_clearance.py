@@ -470,8 +470,12 @@ def surface_clearance(
     for level in range(hierarchy.depth + 1):
         if not len(tri):
             break
-        g = np.asarray(g_of(tri.reshape(-1, 3)), dtype=float).reshape(-1, 3)
-        evaluations += g.size
+        if getattr(hierarchy, "points_only", False):  # one-point elements: once each
+            g = np.repeat(np.asarray(g_of(tri[:, 0]), dtype=float)[:, None], 3, axis=1)
+            evaluations += len(tri)
+        else:
+            g = np.asarray(g_of(tri.reshape(-1, 3)), dtype=float).reshape(-1, 3)
+            evaluations += g.size
         bound = g.min(axis=1) - cover
         finest = level == hierarchy.depth
         settled = np.ones(len(tri), bool) if finest else bound >= threshold + refine * cover

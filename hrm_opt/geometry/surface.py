@@ -102,6 +102,9 @@ class SurfaceHierarchy:
         Splits needed for the largest triangle to reach :attr:`finest_cover`.
     """
 
+    #: every element is one point (:meth:`from_points`): evaluated once, not per vertex
+    points_only = False
+
     def __init__(self, vertices, faces, finest_cover: float = 0.002):
         v = np.asarray(vertices, dtype=float)
         f = np.asarray(faces, dtype=np.int64)
@@ -112,3 +115,20 @@ class SurfaceHierarchy:
         self.finest_cover = float(finest_cover)
         worst = float(self.cover.max()) if len(self.cover) else 0.0
         self.depth = max(0, int(np.ceil(np.log2(max(worst / self.finest_cover, 1.0)))))
+
+    @classmethod
+    def from_points(cls, points, cover: float) -> SurfaceHierarchy:
+        """Measured points as one-point elements (each a triangle ``(p, p, p)``) of cover
+        radius ``cover`` [m]: the surface is taken to lie within ``cover`` of the points,
+        and there is nothing to refine (``depth = 0``; a point cloud,
+        :class:`~hrm_opt.geometry.pointcloud.PointCloud`)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 3)
+        h = cls.__new__(cls)
+        h.triangles = np.repeat(p[:, None, :], 3, axis=1)
+        h.cover = np.full(len(p), float(cover))
+        h.centre = p.copy()
+        h.radius = np.zeros(len(p))
+        h.finest_cover = float(cover)
+        h.depth = 0
+        h.points_only = True
+        return h

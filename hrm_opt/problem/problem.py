@@ -28,6 +28,7 @@ from hrm_opt.constants import (
 )
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.geometry.obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Sphere
+from hrm_opt.geometry.pointcloud import MIN_RESOLUTION, PointCloud, cloud_gap, load_points
 from hrm_opt.geometry.scene import Scene
 from hrm_opt.problem.shipped import shipped_data_path, shipped_problem_path, shipped_urdf_path
 from hrm_opt.ranges import MAX_MARGIN, MAX_TIME_LIMIT, SEED_MAX
@@ -500,8 +501,8 @@ def _resolve(path_text: str, base: Path | None, kind: str) -> Path:
     return shipped if shipped is not None else candidates[0]
 
 
-def _obstacle(f: Fields, index: int, base: Path | None) -> Obstacle:
-    kinds = ("cylinder", "box", "sphere", "capsule", "mesh")
+def _obstacle(f: Fields, index: int, base: Path | None, link_radius: float = math.inf) -> Obstacle:
+    kinds = ("cylinder", "box", "sphere", "capsule", "mesh", "points")
     kind = f.string("type", choices=kinds)
     name = f.string("name", f"{kind}_{index}")
     try:
@@ -524,6 +525,8 @@ def _obstacle(f: Fields, index: int, base: Path | None) -> Obstacle:
             if np.any(size <= 0):
                 raise f.error("size", f"must be positive, got {size.tolist()}")
             obs = Box.make(name, f.vector("center"), size, rpy_matrix(*rpy))
+        elif kind == "points":
+            obs = _points(f, name, base, link_radius)
         else:
             rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0], limit=360.0))
             file = _resolve(f.string("file"), base, "mesh")
@@ -544,6 +547,60 @@ def _obstacle(f: Fields, index: int, base: Path | None) -> Obstacle:
         raise BadInputError(exc.reason, source=f.source, field=field) from None
     f.check_unknown()
     return obs
+
+
+def _points(f: Fields, name: str, base: Path | None, link_radius: float) -> PointCloud:
+    """A ``type = "points"`` obstacle: a cloud from ``file``, or what a simulated sensor
+    (``[obstacles.sensor]``) sees of a mesh file; the octree ``resolution`` in
+    ``(0, link radius]``."""
+    res = f.number("resolution", lo=MIN_RESOLUTION, hi=MAX_COORDINATE)
+    if res > link_radius:
+        raise f.error(
+            "resolution",
+            f"must not exceed the link radius {1e3 * link_radius:.1f} mm, got {1e3 * res:.1f} mm",
+        )
+    rpy = np.radians(f.vector("rpy_deg", default=[0.0, 0.0, 0.0], limit=360.0))
+    position = f.vector("position", default=[0.0, 0.0, 0.0])
+    sf = f.table("sensor", None)
+    if (sf is None) == (not f.has("file")):
+        raise f.error("file", "give a point cloud `file` or a `[sensor]` table, not both")
+    if sf is None:
+        file = _resolve(f.string("file"), base, "mesh")
+        pts = load_points(file)
+        return PointCloud.make(name, pts, res, f.number("noise", 0.0, nonneg=True, hi=0.1),
+                               position, rpy_matrix(*rpy), source=str(file))  # fmt: skip
+    from hrm_opt.problem.sensor import sense_surface
+
+    mesh_file = _resolve(sf.string("mesh"), base, "mesh")
+    if not mesh_file.is_file():
+        raise sf.error("mesh", f"mesh file not found: {mesh_file}")
+    try:
+        # placed as a mesh obstacle would be; the sensor sees it in the world
+        mesh = Mesh.from_file(
+            f"{name}_truth",
+            mesh_file,
+            position=position,
+            rotation=rpy_matrix(*rpy),
+            scale=sf.number("scale", 1.0, positive=True, hi=1000.0),
+        )
+    except BadInputError as exc:
+        raise sf.error("mesh", exc.reason) from None
+    noise = sf.number("noise", 0.0, nonneg=True, hi=0.1)
+    settings = {
+        "spacing": sf.number("spacing", positive=True, hi=1.0),
+        "noise": noise,
+        "dropout": sf.number("dropout", 0.0, nonneg=True, hi=0.99),
+        "viewpoint": sf.vector("viewpoint") if sf.has("viewpoint") else None,
+        "max_range": sf.number("max_range", MAX_COORDINATE, positive=True, hi=MAX_COORDINATE),
+        "seed": sf.integer("seed", 0, lo=0),
+    }
+    sf.check_unknown()
+    try:
+        cloud, truth = sense_surface(*mesh.triangles(), **settings)
+    except BadInputError as exc:
+        raise sf.error(exc.field or "spacing", exc.reason) from None
+    return PointCloud.make(name, cloud, res, noise, source=str(mesh_file),
+                           gap=cloud_gap(cloud, truth))  # fmt: skip
 
 
 def _reference(f: Fields) -> ReferenceSpec:
@@ -654,7 +711,9 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         robot = robot.with_max_bend(np.radians(np.array(values, dtype=float)))
 
     # scene
-    obstacles = [_obstacle(o, i, base_dir) for i, o in enumerate(top.tables("obstacles"))]
+    obstacles = [
+        _obstacle(o, i, base_dir, robot.link_radius) for i, o in enumerate(top.tables("obstacles"))
+    ]
     try:
         scene = Scene(obstacles)
     except BadInputError as exc:

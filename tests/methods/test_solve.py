@@ -168,6 +168,13 @@ EXPECTED = {
     "paper_cylinders/nlp": (S, 0.007483233918763066, "IPOPT: Solve_Succeeded"),
     "paper_cylinders/pipeline": (I, None, "obstacles stay inside the pipeline (radius 73.3 mm)"),
     "paper_cylinders/sqp": (S, 0.00863764122664487, "SQP: converged"),
+    # the posts as a sensed point cloud (issue 17): nlp's 16 critical points per corner
+    # do not yet hold a cloud's corner (IPOPT leaves through points its rows do not hold)
+    "paper_cylinders_scan/geometric": (S, 0.013133570795693146, "Algorithm 1: 6 node update(s)"),
+    "paper_cylinders_scan/inflation": (C, -0.0040176753912536875, "vs obstacle 'posts_scan'"),
+    "paper_cylinders_scan/nlp": (F, None, "IPOPT: Maximum_Iterations_Exceeded"),
+    "paper_cylinders_scan/pipeline": (I, None, "inside the pipeline (radius 74.9 mm)"),
+    "paper_cylinders_scan/sqp": (S, 0.007531215247141824, "SQP: iteration limit"),
     "paper_sine/geometric": (S, INF, "Algorithm 1: 0 node update(s)"),
     "paper_sine/inflation": (S, INF, "planned among obstacles inflated by 50.0 mm"),
     "paper_sine/nlp": (S, INF, "IPOPT: Solve_Succeeded"),

@@ -64,7 +64,7 @@ class HeuristicScan:
         #: ~0.1 ms)
         self.check_time_s = 0.0
         self.point_time_limit = options.point_time_limit
-        analytic = [o for o in problem.scene.obstacles if o.kind != "mesh"]
+        analytic = [o for o in problem.scene.obstacles if o.analytic]
         #: restart seeds (:class:`~hrm_opt.methods.scan.seeds.SeedSet`), as the IKs'
         self.seed_set = SeedSet(
             robot, analytic, robot.link_radius + self.margin, self.limits,

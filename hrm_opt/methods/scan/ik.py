@@ -198,8 +198,8 @@ class IkBase:
         self.pairs = [tuple(uj.q_index) for uj in robot.joints]
         self.lb = np.asarray(robot.lower_limits, dtype=float)
         self.ub = np.asarray(robot.upper_limits, dtype=float)
-        self.meshes = [i for i, o in enumerate(problem.scene.obstacles) if o.kind == "mesh"]
-        self.analytic = [i for i, o in enumerate(problem.scene.obstacles) if o.kind != "mesh"]
+        self.meshes = [i for i, o in enumerate(problem.scene.obstacles) if not o.analytic]
+        self.analytic = [i for i, o in enumerate(problem.scene.obstacles) if o.analytic]
         q = ca.SX.sym("q", robot.nq)
         nodes = robot.casadi.nodes_fn(q)
         self._q, self._nodes = q, nodes

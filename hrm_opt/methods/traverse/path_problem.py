@@ -995,10 +995,16 @@ class PathOptProblem:
                     lambda q, n=nodes3, cc=cc: cc.smooth_values(n, q),
                     nodes3[1], reach, opts.margin, refine=1.0, band=opts.mesh_band,
                 )  # fmt: skip
-                found += [
-                    (g - cv, pt, cv, j)
-                    for g, pt, cv in zip(res.g, res.critical, res.cover, strict=True)
-                ]
+                crit, g_c, cov = res.critical, res.g, res.cover
+                if getattr(self.scene.obstacles[j].surface, "points_only", False) and len(crit):
+                    # a cloud: its most critical point per cell a link radius wide, so the
+                    # slots spread over the surface near the corner instead of one spot
+                    keys = np.floor(crit / self.d_w).astype(np.int64)
+                    order = np.lexsort((g_c - cov, *keys.T[::-1]))
+                    _, first = np.unique(keys[order], axis=0, return_index=True)
+                    pick = order[first]
+                    crit, g_c, cov = crit[pick], g_c[pick], cov[pick]
+                found += [(g - cv, pt, cv, j) for g, pt, cv in zip(g_c, crit, cov, strict=True)]
             found.sort(key=lambda e: e[0])
             found = found[:Kp]
             block = np.zeros(5 * Kp)
