@@ -134,8 +134,11 @@ class SceneView:
                 T = T @ np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
             elif o.kind == "points":  # a sensed cloud: its points, a voxel wide
                 pts = np.asarray(o.points, dtype=np.float32).T
+                colors = np.tile(
+                    np.asarray(rgb(COLORS["obstacle"]), np.float32)[:, None], pts.shape[1]
+                )
                 node.set_object(
-                    g.PointsGeometry(pts),
+                    g.PointsGeometry(pts, color=colors),  # meshcat colours points per vertex
                     g.PointsMaterial(size=max(2.0 * float(o.resolution), 0.003),
                                      color=OBSTACLE_COLOR),
                 )  # fmt: skip

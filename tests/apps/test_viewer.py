@@ -220,3 +220,18 @@ def test_the_3dse_is_drawn_for_the_methods_asked():
     assert drawn(view_results(p, results, envelopes=["inflation"])) == {"inflation"}
     both = view_results(p, results, envelopes=["inflation", "geometric"])
     assert drawn(both) == {"geometric", "inflation"}
+
+
+def test_a_point_cloud_is_drawn_as_its_points_in_the_obstacle_colour():
+    from hrm_opt.apps.viewer import OBSTACLE_COLOR
+
+    p = load_problem("paper_cylinders_scan")
+    cmds = _commands(view_results(p).html())
+    (cloud,) = [c for c in cmds if c.get("path", "").endswith("obstacles/posts_scan")
+                and c["type"] == "set_object"]  # fmt: skip
+    obj = cloud["object"]
+    assert obj["materials"][0]["type"] == "PointsMaterial"
+    geom = obj["geometries"][0]["data"]["attributes"]
+    assert len(geom["position"]["array"].data) == 4 * 3 * 13843  # every point, float32
+    first = np.frombuffer(geom["color"]["array"].data, np.float32)[:3]
+    assert np.allclose(first, [(OBSTACLE_COLOR >> s & 0xFF) / 255 for s in (16, 8, 0)], atol=1e-6)
