@@ -157,6 +157,12 @@ EXPECTED = {
     "blade_row/nlp": (S, 0.029185765715235998, "IPOPT: Solve_Succeeded"),
     "blade_row/pipeline": (S, 0.028102496759066647, "pipeline of radius 62.5 mm is clear"),
     "blade_row/sqp": (S, 0.029185099836033457, "SQP: converged"),
+    # the blades as point clouds seen from the entry side (issue 17): the known hub binds
+    "blade_row_pointcloud/geometric": (S, 0.028102496759066647, "Algorithm 1: 0 node update(s)"),
+    "blade_row_pointcloud/inflation": (S, 0.028102496759066647, "planned among obstacles inflated"),
+    "blade_row_pointcloud/nlp": (S, 0.02918511445319369, "IPOPT: Solve_Succeeded"),
+    "blade_row_pointcloud/pipeline": (S, 0.028102496759066647, "radius 62.5 mm is clear"),
+    "blade_row_pointcloud/sqp": (S, 0.02918507164376287, "SQP: converged"),
     "blade_scan_surround/heuristic": (F, 0.01312510056949058, "2 of 25 point(s) not reached"),
     "blade_scan_surround/nlp": (S, 0.012529703470962189, "25 scan points, certified"),
     "blade_scan_surround/qp": (S, 0.012034542416219637, "25 scan points, certified"),
