@@ -587,7 +587,7 @@ def _points(f: Fields, name: str, base: Path | None, link_radius: float) -> Poin
         raise sf.error("mesh", exc.reason) from None
     noise = sf.number("noise", 0.0, nonneg=True, hi=0.1)
     settings = {
-        "spacing": sf.number("spacing", positive=True, hi=1.0),
+        "spacing": sf.number("spacing", lo=0.001, hi=1.0),
         "noise": noise,
         "dropout": sf.number("dropout", 0.0, nonneg=True, hi=0.99),
         "viewpoint": sf.vector("viewpoint") if sf.has("viewpoint") else None,

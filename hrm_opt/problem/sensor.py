@@ -20,6 +20,8 @@ __all__ = ["sense_surface"]
 
 #: rays cast per block (memory: a block holds ``block x faces`` intersections)
 _BLOCK = 256
+#: most points a simulated scan lays on a surface (before visibility and dropout)
+MAX_SENSOR_POINTS = 200_000
 
 
 def sense_surface(
@@ -78,6 +80,13 @@ def sense_surface(
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     rng = np.random.default_rng(int(seed))
     n = max(1, int(round(area.sum() / float(spacing) ** 2)))
+    if n > MAX_SENSOR_POINTS:
+        raise BadInputError(
+            f"{n} points for {area.sum():.3g} m^2 at {1e3 * spacing:g} mm; at most "
+            f"{MAX_SENSOR_POINTS}: give a spacing of at least "
+            f"{1e3 * math.sqrt(area.sum() / MAX_SENSOR_POINTS):.1f} mm",
+            field="spacing",
+        )
     k = rng.choice(len(f), size=n, p=area / area.sum())
     r1, r2 = rng.random(n), rng.random(n)
     s = np.sqrt(r1)

@@ -144,6 +144,9 @@ def test_bad_sensor_settings_and_resolutions_are_refused():
         with pytest.raises(BadInputError) as exc:
             sense_surface(v, f, **kw)
         assert exc.value.field == field
+    with pytest.raises(BadInputError, match="give a spacing of at least") as exc:
+        sense_surface(v, f, spacing=1e-5)  # 1.2e9 points: refused before any is laid
+    assert exc.value.field == "spacing"
     for res in (0.0, 1e-300, math.nan):
         with pytest.raises(BadInputError, match="at least 0.1 mm"):
             PointCloud.make("c", PTS, res)
