@@ -160,7 +160,7 @@ EXPECTED = {
     # the blades as point clouds seen from the entry side (issue 17): the known hub binds
     "blade_row_pointcloud/geometric": (S, 0.028102496759066647, "Algorithm 1: 0 node update(s)"),
     "blade_row_pointcloud/inflation": (S, 0.028102496759066647, "planned among obstacles inflated"),
-    "blade_row_pointcloud/nlp": (S, 0.02918511445319369, "IPOPT: Solve_Succeeded"),
+    "blade_row_pointcloud/nlp": (S, 0.029185114469502893, "IPOPT: Solve_Succeeded"),
     "blade_row_pointcloud/pipeline": (S, 0.028102496759066647, "radius 62.5 mm is clear"),
     "blade_row_pointcloud/sqp": (S, 0.02918507164376287, "SQP: converged"),
     "blade_scan_surround/heuristic": (F, 0.01312510056949058, "2 of 25 point(s) not reached"),
@@ -174,11 +174,11 @@ EXPECTED = {
     "paper_cylinders/nlp": (S, 0.007483233918763066, "IPOPT: Solve_Succeeded"),
     "paper_cylinders/pipeline": (I, None, "obstacles stay inside the pipeline (radius 73.3 mm)"),
     "paper_cylinders/sqp": (S, 0.00863764122664487, "SQP: converged"),
-    # the posts as a sensed point cloud (issue 17): nlp's 16 critical points per corner
-    # do not yet hold a cloud's corner (IPOPT leaves through points its rows do not hold)
+    # the posts as a sensed point cloud (issue 17); nlp within a trust region per outer
+    # iteration (a cloud's rows hold only its critical points near the path)
     "paper_cylinders_scan/geometric": (S, 0.013133570795693146, "Algorithm 1: 6 node update(s)"),
     "paper_cylinders_scan/inflation": (C, -0.0040176753912536875, "vs obstacle 'posts_scan'"),
-    "paper_cylinders_scan/nlp": (F, None, "IPOPT: Maximum_Iterations_Exceeded"),
+    "paper_cylinders_scan/nlp": (S, 0.013289508991625296, "IPOPT: Solve_Succeeded"),
     "paper_cylinders_scan/pipeline": (I, None, "inside the pipeline (radius 74.9 mm)"),
     "paper_cylinders_scan/sqp": (S, 0.007531215247141824, "SQP: iteration limit"),
     "paper_sine/geometric": (S, INF, "Algorithm 1: 0 node update(s)"),

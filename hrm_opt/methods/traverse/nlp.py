@@ -151,10 +151,20 @@ class NlpSolver:
         function_time: dict = {}
         lam_g = None
         deadline = current_deadline()
-        for outer in range(max(1, options.outer_iterations)):
+        # a point cloud's rows hold only its critical points near the current path: a
+        # step may leave through points they do not hold, so with clouds each outer
+        # iteration stays within ``trust`` of its start (halved after such an escape)
+        clouds = any(getattr(o.surface, "points_only", False)
+                     for o in po.scene.obstacles if not o.analytic)  # fmt: skip
+        trust = 2.0 * po.d_w if clouds else np.inf
+        rounds = max(1, options.outer_iterations) * (3 if clouds else 1)
+        for outer in range(rounds):
             deadline.check(f"solving with IPOPT (outer iteration {outer + 1})")
             lbg, ubg = po.bounds(active)
-            args = {"x0": x, "p": p, "lbx": po.lbx, "ubx": po.ubx, "lbg": lbg, "ubg": ubg}
+            lbx, ubx = po.lbx, po.ubx
+            if clouds:
+                lbx, ubx = np.maximum(lbx, x - trust), np.minimum(ubx, x + trust)
+            args = {"x0": x, "p": p, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
             if lam_g is not None:
                 args["lam_g0"] = lam_g
             t_call = time.perf_counter()
@@ -186,6 +196,12 @@ class NlpSolver:
             new_active = po.active_rows(x_new) | active
             p_new = po.parameters(x_new, reference)
             changed = bool(np.any(new_active & ~active))
+            if clouds and po.violations(x_new, p_new, new_active).max() > max(
+                options.feasibility_tol, po.violations(x, p_new, new_active).max()
+            ):  # left through cloud points its rows did not hold: a shorter step
+                trust *= 0.5
+                active, p, lam_g = new_active, po.parameters(x, reference), None
+                continue
             x, active, p = x_new, new_active, p_new
             # done when the refreshed sets and linearisations keep the solution feasible
             if st.get("success", False) and not changed:
