@@ -557,9 +557,12 @@ class Certifier:
         Prune robot-geometry/obstacle pairs by bounding volumes before coal's exact
         distance (default; same verdict, clearance, pair and place as without). False:
         every pair at every sample, each sample through Pinocchio (the reference).
+    obstacles : sequence, optional
+        The obstacles to check against (default: the problem's scene); anything with
+        their plain fields (the scene after some events, :func:`scene_after`).
     """
 
-    def __init__(self, problem, margin: float = 0.0, *, broad_phase: bool = True):
+    def __init__(self, problem, margin: float = 0.0, *, broad_phase: bool = True, obstacles=None):
         self.problem = problem
         self.broad_phase = bool(broad_phase)
         self.robot = problem.robot
@@ -572,7 +575,8 @@ class Certifier:
                 gm.addGeometryObject(pin.GeometryObject(g))
                 n_robot += 1
         self.n_robot = n_robot
-        self.obstacles = cert_obstacles(problem.scene)
+        scene = problem.scene if obstacles is None else _Obstacles(list(obstacles))
+        self.obstacles = cert_obstacles(scene)
         self.obstacle_names = []
         for o in self.obstacles:
             placement = pin.SE3(o.rotation, o.position)
@@ -956,15 +960,80 @@ class Certifier:
         return cert
 
 
+class _Obstacles:
+    """A plain list of obstacles where a scene is expected (``.obstacles``)."""
+
+    def __init__(self, obstacles):
+        self.obstacles = obstacles
+
+
+def scene_after(problem, travel: float) -> list:
+    """The obstacles valid once the base has travelled ``travel`` [m]: the problem's scene
+    with its events (``problem.events``: ``at_travel``, ``action``, ``name``,
+    ``obstacle``) up to then applied - read from their plain fields, in order."""
+    obstacles = {str(o.name): o for o in problem.scene.obstacles}
+    for e in getattr(problem, "events", ()):
+        if float(e.at_travel) > travel:
+            break
+        if e.action == "remove":
+            obstacles.pop(str(e.name), None)
+        else:
+            obstacles[str(e.name)] = e.obstacle
+    return list(obstacles.values())
+
+
 def certify_trajectory(
     problem, d, qs, nodes_poly=None, margin: float = 0.0, *, broad_phase: bool = True
 ) -> Certificate:
     """Certify a traverse given as sampled ``q(d_B)``; see :meth:`Certifier.check`
-    (``broad_phase``: see :class:`Certifier`)."""
+    (``broad_phase``: see :class:`Certifier`).
+
+    With scene events (``problem.events``), each stretch of the motion is checked against
+    the scene valid then: the samples from one event's travel to the next against the
+    scene after it, the sample before an event against both scenes (the move between the
+    two samples around an event is checked on either side of it). The certificate is the
+    whole motion's (limits, goal, deviation) with the smallest clearance of any stretch.
+    """
     task = problem.task
-    return Certifier(problem, margin, broad_phase=broad_phase).check(
+    cert = Certifier(problem, margin, broad_phase=broad_phase).check(
         qs, at=d, nodes_poly=nodes_poly, goal=task.goal, goal_tolerance=task.goal_tolerance
     )
+    events = sorted({float(e.at_travel) for e in getattr(problem, "events", ())})
+    if not events or d is None or not len(qs):
+        return cert
+    d = np.asarray(d, dtype=float)
+    qs = np.asarray(qs, dtype=float)
+    bounds = [-math.inf, *events, math.inf]
+    stretches = []  # (certificate, scene after) of each stretch with samples
+    for k in range(len(bounds) - 1):
+        idx = np.flatnonzero((d >= bounds[k]) & (d < bounds[k + 1]))
+        if not len(idx):
+            continue
+        lo = max(int(idx[0]) - 1, 0)  # the sample before: its move into the stretch
+        part = np.arange(lo, int(idx[-1]) + 1)
+        scene = scene_after(problem, bounds[k]) if k else list(problem.scene.obstacles)
+        c = Certifier(problem, margin, broad_phase=broad_phase, obstacles=scene).check(
+            qs[part], at=d[part]
+        )
+        stretches.append((c, bounds[k]))
+    worst, after = min(stretches, key=lambda e: e[0].min_clearance_m)
+    for f in ("min_clearance_m", "clearance_link", "clearance_obstacle", "clearance_at",
+              "clearance_points"):  # fmt: skip
+        setattr(cert, f, getattr(worst, f))
+    if math.isfinite(after):
+        cert.extra["clearance_scene_after_m"] = after
+    # any stretch that collides has a clearance below the margin, so the worst one does
+    cert.failures = [f for f in worst.failures if f.startswith("collision")] + [
+        f for f in cert.failures if not f.startswith("collision")
+    ]
+    cert.passed = not cert.failures
+    if any(f.startswith("collision") for f in cert.failures):
+        cert.status = Status.COLLISION
+    elif cert.failures:
+        cert.status = Status.INFEASIBLE
+    else:
+        cert.status = Status.SUCCESS
+    return cert
 
 
 def certify_scan(

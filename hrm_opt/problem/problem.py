@@ -440,6 +440,11 @@ class Problem:
         The file's content (for hashing and provenance).
     files : dict
         SHA-256 of every referenced file's content: ``"urdf"`` and ``"mesh:<obstacle>"``.
+    events : tuple of SceneEvent
+        Scene changes a sensor reveals as the base advances (``[[events]]``), by
+        ``at_travel``; traverses only. Planners see :attr:`scene` (what is known at the
+        start); the certifier checks each part of a motion against the scene valid then
+        (:meth:`scene_at`).
     """
 
     name: str
@@ -455,6 +460,20 @@ class Problem:
     base_yaw: float = 0.0
     description: str = ""
     files: dict = field(default_factory=dict)
+    events: tuple = ()
+
+    def scene_at(self, travel: float) -> Scene:
+        """The scene once the base has travelled ``travel`` [m]: :attr:`scene` with every
+        event at or before it applied, in order."""
+        obstacles = {o.name: o for o in self.scene.obstacles}
+        for e in self.events:
+            if e.at_travel > travel:
+                break
+            if e.action == "remove":
+                obstacles.pop(e.name)
+            else:
+                obstacles[e.name] = e.obstacle
+        return Scene(list(obstacles.values()))
 
     @property
     def content_hash(self) -> str:
@@ -711,8 +730,9 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         robot = robot.with_max_bend(np.radians(np.array(values, dtype=float)))
 
     # scene
+    obstacle_tables = top.tables("obstacles")
     obstacles = [
-        _obstacle(o, i, base_dir, robot.link_radius) for i, o in enumerate(top.tables("obstacles"))
+        _obstacle(o, i, base_dir, robot.link_radius) for i, o in enumerate(obstacle_tables)
     ]
     try:
         scene = Scene(obstacles)
@@ -739,6 +759,7 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
     for key in list(methods_f.data):
         methods[key] = dict(methods_f.table(key).data)
 
+    events = _events(top, obstacle_tables, scene, task, robot, base_dir)
     limits = _limits(top.table("limits", None))
     drive = dict(top.table("drive", {}).data)
     if drive:
@@ -769,7 +790,79 @@ def parse_problem(text: str, source: str = "<string>", base_dir: Path | None = N
         base_yaw=base_yaw,
         description=description,
         files=files,
+        events=events,
     )
+
+
+@dataclass(frozen=True)
+class SceneEvent:
+    """A change of the scene a sensor reveals when the base has travelled ``at_travel``.
+
+    Attributes
+    ----------
+    at_travel : float
+        Base travel ``d_B`` at which it is known [m].
+    action : {"add", "move", "remove"}
+    name : str
+        The obstacle it concerns.
+    obstacle : Obstacle or None
+        The obstacle from then on (``add``, ``move``: the old one with the fields given
+        replaced); None for ``remove``.
+    """
+
+    at_travel: float
+    action: str
+    name: str
+    obstacle: Obstacle | None = None
+
+
+def _events(top: Fields, tables: list, scene: Scene, task, robot: HRM, base) -> tuple:
+    """The ``[[events]]`` of a traverse, checked against the scene, in travel order."""
+    events = top.tables("events")
+    if not events:
+        return ()
+    if getattr(task, "kind", "") != "traverse":
+        raise top.error("events", "scene events need a traverse task (base travel)")
+    tip = robot.nodes(robot.neutral())[-1]
+    least = float(np.linalg.norm(task.goal - tip))  # the least travel any path needs
+    raw = {o.name: tables[k].data for k, o in enumerate(scene.obstacles)}  # by name, as it stands
+    out = []
+    timed = sorted(
+        (
+            (ef.number("at_travel", nonneg=True, hi=MAX_COORDINATE), i, ef)
+            for i, ef in enumerate(events)
+        ),
+        key=lambda e: (e[0], e[1]),
+    )  # applied in travel order, whatever the file's order
+    for d, i, ef in timed:
+        if d >= least:
+            raise ef.error(
+                "at_travel",
+                f"{d:.3f} m is past the goal: every path reaches it within "
+                f"{least:.3f} m of base travel (the tip's straight distance to the goal)",
+            )
+        action = ef.string("action", choices=("add", "move", "remove"))
+        of = ef.table("obstacle")
+        name = of.string("name")
+        obstacle = None
+        if action == "add":
+            if name in raw:
+                raise of.error("name", f"an obstacle named {name!r} exists already")
+            obstacle = _obstacle(of, len(raw), base, robot.link_radius)
+            raw[name] = of.data
+        elif name not in raw:
+            valid = ", ".join(sorted(raw)) or "none"
+            raise of.error("name", f"no obstacle named {name!r} (known then: {valid})")
+        elif action == "move":  # the table as it stands with the fields given replaced
+            merged = {**raw[name], **of.data}
+            obstacle = _obstacle(Fields(merged, of.source, of.prefix), i, base, robot.link_radius)
+            raw[name] = merged
+        else:
+            of.check_unknown(["name"])
+            raw.pop(name)
+        ef.check_unknown()
+        out.append(SceneEvent(d, action, name, obstacle))
+    return tuple(out)
 
 
 def _scan_task(tf: Fields, robot: HRM, scene: Scene) -> ScanTask:

@@ -174,6 +174,14 @@ EXPECTED = {
     "paper_cylinders/nlp": (S, 0.007483233918763066, "IPOPT: Solve_Succeeded"),
     "paper_cylinders/pipeline": (I, None, "obstacles stay inside the pipeline (radius 73.3 mm)"),
     "paper_cylinders/sqp": (S, 0.00863764122664487, "SQP: converged"),
+    # post_b0 30 mm off, revealed at d_B = 0.40 m (issue 17): every plan made once on the
+    # nominal scene collides with the post where it really is (each with full knowledge
+    # of it is certified: 8.3, 7.5, 8.6 mm)
+    "moved_post/geometric": (C, -0.020617694277313185, "link_6_0 vs obstacle 'post_b0'"),
+    "moved_post/inflation": (C, -0.032486148809390956, "vs obstacle 'post_b0'"),
+    "moved_post/nlp": (C, -0.02127758471803254, "link_8_0 vs obstacle 'post_b0'"),
+    "moved_post/pipeline": (I, None, "inside the pipeline (radius 73.3 mm)"),
+    "moved_post/sqp": (C, -0.02007784162549432, "link_8_0 vs obstacle 'post_b0'"),
     # the posts as a sensed point cloud (issue 17); nlp within a trust region per outer
     # iteration (a cloud's rows hold only its critical points near the path)
     "paper_cylinders_scan/geometric": (S, 0.013133570795693146, "Algorithm 1: 6 node update(s)"),
