@@ -185,6 +185,11 @@ def _cmd_solve(args) -> int:
         _print_scan(result)
     elif result.nodes is not None:
         print(f"path length  {_mm(result.path_length_m)}  ({len(result.nodes) - 1} links)")
+    events = getattr(problem, "events", ())
+    if events:  # planned on the scene known at the start, certified against the true one
+        told = "; ".join(f"{e.action} {e.name} at d_B = {e.at_travel:.3f} m" for e in events)
+        print(f"scene events {told}  (planned on the scene at the start; certified against "
+              "the scene valid at each base travel)")  # fmt: skip
     if cert and problem.task.kind != "reach":
         where = ""
         if cert.get("clearance_link"):

@@ -116,3 +116,12 @@ def test_events_need_a_traverse(tmp_path):
                     + '\n[[events]]\nat_travel = 0.1\naction = "remove"\n[events.obstacle]\nname = "x"\n')  # fmt: skip
     with pytest.raises(BadInputError, match="need a traverse task"):
         load_problem(path)
+
+
+def test_the_summary_says_the_scene_changed(capsys):
+    from hrm_opt.apps.cli import main
+
+    assert main(["solve", "moved_post", "--method", "geometric"]) == 1  # a collision
+    out = capsys.readouterr().out
+    assert "scene events move post_b0 at d_B = 0.400 m" in out
+    assert "clearance    -20.62 mm  (link_6_0 vs post_b0" in out
