@@ -568,6 +568,10 @@ def _obstacle(f: Fields, index: int, base: Path | None, link_radius: float = mat
     return obs
 
 
+#: simulated scans made in this process, by mesh content and sensor settings
+_SCANS: dict = {}
+
+
 def _points(f: Fields, name: str, base: Path | None, link_radius: float) -> PointCloud:
     """A ``type = "points"`` obstacle: a cloud from ``file``, or what a simulated sensor
     (``[obstacles.sensor]``) sees of a mesh file; the octree ``resolution`` in
@@ -614,12 +618,19 @@ def _points(f: Fields, name: str, base: Path | None, link_radius: float) -> Poin
         "seed": sf.integer("seed", 0, lo=0),
     }
     sf.check_unknown()
-    try:
-        cloud, truth = sense_surface(*mesh.triangles(), **settings)
-    except BadInputError as exc:
-        raise sf.error(exc.field or "spacing", exc.reason) from None
-    return PointCloud.make(name, cloud, res, noise, source=str(mesh_file),
-                           gap=cloud_gap(cloud, truth))  # fmt: skip
+    key = (mesh.content_key, tuple((k, None if v is None else np.asarray(v).tobytes())
+                                   for k, v in settings.items()))  # fmt: skip
+    scan = _SCANS.get(key)
+    if scan is None:  # a scan is seconds of ray casting: once per mesh and settings
+        try:
+            cloud, truth = sense_surface(*mesh.triangles(), **settings)
+        except BadInputError as exc:
+            raise sf.error(exc.field or "spacing", exc.reason) from None
+        cloud.setflags(write=False)
+        scan = _SCANS[key] = (cloud, cloud_gap(cloud, truth))
+        while len(_SCANS) > 16:
+            _SCANS.pop(next(iter(_SCANS)))
+    return PointCloud.make(name, scan[0], res, noise, source=str(mesh_file), gap=scan[1])
 
 
 def _reference(f: Fields) -> ReferenceSpec:

@@ -73,6 +73,9 @@ def test_a_sensor_table_scans_a_shipped_mesh_from_its_viewpoint(tmp_path):
     p = load_problem(_write(tmp_path, text))
     (cloud,) = p.scene.obstacles
     assert cloud.noise == 0.0005 and np.isfinite(cloud.gap) and cloud.gap > 0
+    from hrm_opt.problem import problem as problem_module
+
+    problem_module._SCANS.clear()  # scanned again, not the scan kept from the first load
     again = load_problem(tmp_path / "p.toml").scene.obstacles[0]
     assert np.array_equal(cloud.points, again.points)  # seeded: the same cloud every load
 
