@@ -2,9 +2,8 @@ r"""Point-cloud obstacles: a scene known only from a sensor.
 
 A :class:`PointCloud` is an obstacle given by measured surface points (a file, or a
 simulated sensor looking at a mesh: :func:`hrm_opt.problem.sensor.sense_surface`). coal
-stores it as an ``OcTree`` of voxels ``resolution`` wide (built by ``coal.makeOctree``); the
-planners'
-3DSE clearance treats it like a mesh surface whose elements are the points
+stores it as an ``OcTree`` of voxels ``resolution`` wide (built by ``coal.makeOctree``);
+the planners' 3DSE clearance treats it like a mesh surface whose elements are the points
 (:class:`~hrm_opt.geometry.surface.SurfaceHierarchy` of one-point elements), so every
 method and the constraint layer take it without a second formulation.
 
