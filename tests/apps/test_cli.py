@@ -176,6 +176,7 @@ def test_unknown_qp_solver_lists_the_installed_ones():
     assert "nosuch" in line and all(s in line for s in qpsolvers.available_solvers)
 
 
+@pytest.mark.slow  # 4-8 s: the full suite runs it, make test-fast does not
 def test_solve_prints_build_and_times_apart(tmp_path):
     """A first solve announces its build on stderr; every solve prints its phases apart,
     and a second process finds the functions in the disk cache."""

@@ -140,6 +140,7 @@ def test_a_reach_result_shows_its_targets_and_steps_through_them(tmp_path):
     assert _green_pixels(png) > 20, "the reached targets are not visible"
 
 
+@pytest.mark.slow  # 4-8 s: the full suite runs it, make test-fast does not
 def test_the_page_has_the_problem_as_title_a_legend_and_plays_its_animation(html, tmp_path):
     """The title names the problem; the legend, rendered by Chromium (its DOM after the
     scripts ran), names each method with its status and figures in mm; the animation

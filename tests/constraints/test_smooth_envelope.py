@@ -36,6 +36,7 @@ def test_bad_inputs_raise_bad_input_error():
     r=st.floats(0.005, 0.08),
     seed=st.integers(0, 2**31 - 1),
 )
+@pytest.mark.slow  # 4-8 s: the full suite runs it, make test-fast does not
 def test_smooth_clearance_is_conservative(alpha, L, r, seed):
     rng = np.random.default_rng(seed)
     nodes = corner_nodes(alpha, L, rng)

@@ -35,6 +35,7 @@ def test_scan_problem_loads(vertical):
     assert np.allclose(np.linalg.norm(task.path.axes, axis=1), 1.0)
 
 
+@pytest.mark.slow  # 4-8 s: the full suite runs it, make test-fast does not
 def test_every_scan_method_is_certified(results):
     for method, r in results.items():
         assert r.certificate is not None, method
