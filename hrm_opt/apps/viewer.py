@@ -116,39 +116,50 @@ class SceneView:
 
     def _draw_obstacles(self) -> None:
         """Primitives for spheres, boxes and cylinders (a few bytes each), triangle
-        meshes for capsules and meshes, points for point clouds."""
+        meshes for capsules and meshes, points for point clouds; a problem's scene events
+        drawn where they put an obstacle (translucent, in the failure colour), each with a
+        row in the legend."""
         import meshcat.geometry as g
 
         mat = g.MeshLambertMaterial(color=OBSTACLE_COLOR, opacity=0.9, transparent=False)
         for o in self.problem.scene.obstacles:
-            node = self.vis["obstacles"][o.name]
-            T = np.eye(4)
-            T[:3, :3], T[:3, 3] = np.asarray(o.rotation), np.asarray(o.position)
-            if o.kind == "sphere":
-                node.set_object(g.Sphere(o.radius), mat)
-            elif o.kind == "box":
-                node.set_object(g.Box([float(x) for x in o.size]), mat)
-            elif o.kind == "cylinder":
-                # meshcat's cylinder runs along its local y axis, ours along z
-                node.set_object(g.Cylinder(o.length, o.radius), mat)
-                T = T @ np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
-            elif o.kind == "points":  # a sensed cloud: its points, a voxel wide
-                pts = np.asarray(o.points, dtype=np.float32).T
-                colors = np.tile(
-                    np.asarray(rgb(COLORS["obstacle"]), np.float32)[:, None], pts.shape[1]
-                )
-                node.set_object(
-                    g.PointsGeometry(pts, color=colors),  # meshcat colours points per vertex
-                    g.PointsMaterial(size=max(2.0 * float(o.resolution), 0.003),
-                                     color=OBSTACLE_COLOR),
-                )  # fmt: skip
-            else:
-                v, f = o.triangles(24)
-                node.set_object(
-                    g.TriangularMeshGeometry(np.asarray(v, float), np.asarray(f, np.int32)), mat
-                )
-                continue
-            node.set_transform(T)
+            self._draw_obstacle(self.vis["obstacles"][o.name], o, mat)
+        ghost = g.MeshLambertMaterial(color=FAILURE_COLOR, opacity=0.45, transparent=True)
+        for k, e in enumerate(getattr(self.problem, "events", ())):
+            where = f"at d_B = {1e3 * e.at_travel:.0f} mm"
+            if e.obstacle is not None:
+                self._draw_obstacle(self.vis["events"][f"{k}_{e.name}"], e.obstacle, ghost)
+                where += " (translucent red: from then on)"
+            self.legend.append((f"{e.action} {e.name}", COLORS["failure"], "scene event", where))
+
+    @staticmethod
+    def _draw_obstacle(node, o, mat) -> None:
+        import meshcat.geometry as g
+
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = np.asarray(o.rotation), np.asarray(o.position)
+        if o.kind == "sphere":
+            node.set_object(g.Sphere(o.radius), mat)
+        elif o.kind == "box":
+            node.set_object(g.Box([float(x) for x in o.size]), mat)
+        elif o.kind == "cylinder":
+            # meshcat's cylinder runs along its local y axis, ours along z
+            node.set_object(g.Cylinder(o.length, o.radius), mat)
+            T = T @ np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1.0]])
+        elif o.kind == "points":  # a sensed cloud: its points, a voxel wide
+            pts = np.asarray(o.points, dtype=np.float32).T
+            colors = np.tile(np.asarray(rgb(COLORS["obstacle"]), np.float32)[:, None], pts.shape[1])
+            node.set_object(
+                g.PointsGeometry(pts, color=colors),  # meshcat colours points per vertex
+                g.PointsMaterial(size=max(2.0 * float(o.resolution), 0.003), color=OBSTACLE_COLOR),
+            )
+        else:
+            v, f = o.triangles(24)
+            node.set_object(
+                g.TriangularMeshGeometry(np.asarray(v, float), np.asarray(f, np.int32)), mat
+            )
+            return
+        node.set_transform(T)
 
     def _draw_robot(self, q) -> None:
         from pinocchio.visualize import MeshcatVisualizer

@@ -236,3 +236,21 @@ def test_a_point_cloud_is_drawn_as_its_points_in_the_obstacle_colour():
     assert len(geom["position"]["array"].data) == 4 * 3 * 13843  # every point, float32
     first = np.frombuffer(geom["color"]["array"].data, np.float32)[:3]
     assert np.allclose(first, [(OBSTACLE_COLOR >> s & 0xFF) / 255 for s in (16, 8, 0)], atol=1e-6)
+
+
+def test_a_scene_event_is_drawn_where_it_puts_the_obstacle_and_named_in_the_legend():
+    from hrm_opt.apps.viewer import FAILURE_COLOR
+
+    p = load_problem("moved_post")
+    view = view_results(p)
+    page = view.html()
+    assert "<b>move post_b0</b> scene event &middot; at d_B = 400 mm" in page
+    (ghost,) = [c for c in _commands(page) if c.get("path", "").endswith("events/0_post_b0")
+                and c["type"] == "set_object"]  # fmt: skip
+    material = ghost["object"]["materials"][0]
+    assert material["color"] == FAILURE_COLOR and material["opacity"] == pytest.approx(0.45)
+    (moved,) = [c for c in _commands(page) if c.get("path", "").endswith("events/0_post_b0")
+                and c["type"] == "set_transform"]  # fmt: skip
+    assert np.allclose(
+        np.asarray(moved["matrix"]).reshape(4, 4, order="F")[:3, 3], [1.74, 0.085, 0]
+    )
