@@ -470,7 +470,7 @@ def surface_clearance(
     for level in range(hierarchy.depth + 1):
         if not len(tri):
             break
-        if getattr(hierarchy, "points_only", False):  # one-point elements: once each
+        if hierarchy.points_only:  # one-point elements: evaluated once each
             g = np.repeat(np.asarray(g_of(tri[:, 0]), dtype=float)[:, None], 3, axis=1)
             evaluations += len(tri)
         else:

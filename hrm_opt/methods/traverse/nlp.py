@@ -154,8 +154,7 @@ class NlpSolver:
         # a point cloud's rows hold only its critical points near the current path: a
         # step may leave through points they do not hold, so with clouds each outer
         # iteration stays within ``trust`` of its start (halved after such an escape)
-        clouds = any(getattr(o.surface, "points_only", False)
-                     for o in po.scene.obstacles if not o.analytic)  # fmt: skip
+        clouds = any(o.surface.points_only for o in po.scene.obstacles if not o.analytic)
         trust = 2.0 * po.d_w if clouds else np.inf
         rounds = max(1, options.outer_iterations) * (3 if clouds else 1)
         for outer in range(rounds):

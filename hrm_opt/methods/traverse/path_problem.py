@@ -996,7 +996,7 @@ class PathOptProblem:
                     nodes3[1], reach, opts.margin, refine=1.0, band=opts.mesh_band,
                 )  # fmt: skip
                 crit, g_c, cov = res.critical, res.g, res.cover
-                if getattr(self.scene.obstacles[j].surface, "points_only", False) and len(crit):
+                if self.scene.obstacles[j].surface.points_only and len(crit):
                     # a cloud: its most critical point per cell a link radius wide, so the
                     # slots spread over the surface near the corner instead of one spot
                     keys = np.floor(crit / self.d_w).astype(np.int64)
