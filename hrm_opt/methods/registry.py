@@ -60,6 +60,7 @@ BUILTIN_MODULES = (
     "hrm_opt.methods.traverse.geometric",
     "hrm_opt.methods.traverse.nlp",
     "hrm_opt.methods.traverse.sqp",
+    "hrm_opt.methods.traverse.receding",
     "hrm_opt.methods.scan.heuristic",
     "hrm_opt.methods.scan.nlp_ik",
     "hrm_opt.methods.scan.qp_ik",

@@ -780,9 +780,22 @@ class PathOptProblem:
     initial : NodePath
         Warm start; fixes ``k`` and the straight prefix.
     options : PathOptOptions, optional
+    scene : Scene, optional
+        The obstacles (default ``problem.scene``); :meth:`set_scene` changes them later.
+    layout_scenes : sequence of Scene, optional
+        Scenes the layout must also fit (their obstacle types and, with ``options.slots
+        > 0``, their counts of each type), so that :meth:`set_scene` can switch to any
+        of them without new functions (the scenes after a problem's events).
     """
 
-    def __init__(self, problem, initial: NodePath, options: PathOptOptions | None = None):
+    def __init__(
+        self,
+        problem,
+        initial: NodePath,
+        options: PathOptOptions | None = None,
+        scene=None,
+        layout_scenes=(),
+    ):
         t_build = time.perf_counter()
         self.problem = problem
         self.options = opts = options or PathOptOptions()
@@ -801,16 +814,22 @@ class PathOptProblem:
             if opts.goal_tolerance is not None
             else 0.5 * float(problem.task.goal_tolerance)
         )
-        self.scene = problem.scene
+        self.scene = problem.scene if scene is None else scene
         self.n_free = k - self.prefix
         self.n_corners = k
-        self.mesh_ids = [j for j, o in enumerate(self.scene.obstacles) if not o.analytic]
         self._margin_total = opts.margin + self.d_w
-        by_type: dict = {}
-        for j, o in enumerate(self.scene.obstacles):
-            if o.analytic:
-                by_type.setdefault(type(o).__name__, []).append(j)
-        self._by_type = by_type
+        self._index_scene(self.scene)
+        # the obstacles of every type any scene the layout must fit has, and how many
+        self._type_counts: dict = {}
+        meshes = bool(self.mesh_ids)
+        for sc in (self.scene, *layout_scenes):
+            counts: dict = {}
+            for o in sc.obstacles:
+                meshes |= not o.analytic
+                if o.analytic:
+                    counts[type(o).__name__] = counts.get(type(o).__name__, 0) + 1
+            for name, n in counts.items():
+                self._type_counts[name] = max(n, self._type_counts.get(name, 0))
         self.slot_overflow = False  # set when a corner has more nearby obstacles than slots
         slots = self._slot_counts(initial)
         self.layout = PathLayout(
@@ -820,7 +839,7 @@ class PathOptProblem:
             cos_max=self.cos_max,
             k=k,
             slots=slots,
-            mesh_points=opts.mesh_points if self.mesh_ids else 0,
+            mesh_points=opts.mesh_points if meshes else 0,
             envelope_samples=opts.envelope_samples,
             link_samples=opts.link_samples,
             sharpness=opts.softmin_sharpness,
@@ -838,15 +857,7 @@ class PathOptProblem:
             self.start + i * L * self.heading for i in range(self.prefix + 1)
         ]
         self.fixed_nodes = np.array(fixed)
-        self._point_source = {c: np.full(opts.mesh_points, -1) for c in range(self.prefix, k)}
-        # slot -> obstacle: every obstacle of a type while they fit in its slots
-        self._slot_obstacle = {
-            (c, name, s): (ids[s] if s < len(ids) else -1)
-            for c in range(self.prefix, k)
-            for name, n in slots
-            for ids in (by_type[name],)
-            for s in range(n)
-        }
+        self._fill_slots()
         # the corner samples depend on x and on the start and heading only
         self._p_pose = np.zeros(self.n_p)
         self._p_pose[form.slices["start"]] = self.start
@@ -857,8 +868,110 @@ class PathOptProblem:
         self.lbx = np.full(n_x, -np.inf)
         self.ubx = np.full(n_x, np.inf)
         self.lbx[-1], self.ubx[-1] = 0.02, 1.0
+        self._lbx0, self._ubx0 = self.lbx.copy(), self.ubx.copy()
+        #: rows in force whatever the broad phase says (None: all); see :meth:`set_window`
+        self.row_mask: np.ndarray | None = None
+        #: the same for the link, bend and goal rows, in the order of :attr:`base_rows`
+        self.base_keep: np.ndarray | None = None
         self.build_time_s = time.perf_counter() - t_build
         current_deadline().check("setting up the path problem")
+
+    # ------------------------------------------------------------------ scene, window
+    def _index_scene(self, scene) -> None:
+        self.mesh_ids = [j for j, o in enumerate(scene.obstacles) if not o.analytic]
+        by_type: dict = {}
+        for j, o in enumerate(scene.obstacles):
+            if o.analytic:
+                by_type.setdefault(type(o).__name__, []).append(j)
+        self._by_type = by_type
+
+    def _fill_slots(self) -> None:
+        """Slot -> obstacle: every obstacle of a type while they fit in its slots."""
+        k = self.k
+        self._point_source = {
+            c: np.full(self.options.mesh_points, -1) for c in range(self.prefix, k)
+        }
+        self._slot_obstacle = {
+            (c, name, s): (ids[s] if s < len(ids) else -1)
+            for c in range(self.prefix, k)
+            for name, n in self.layout.slots
+            for ids in (self._by_type.get(name, []),)
+            for s in range(n)
+        }
+
+    def fits(self, scene) -> bool:
+        """Whether :meth:`set_scene` can take ``scene`` with this problem's functions:
+        every analytic type it has has slots, and a mesh or cloud has surface points."""
+        slotted = {name for name, _ in self.layout.slots}
+        for o in scene.obstacles:
+            if (o.analytic and type(o).__name__ not in slotted) or (
+                not o.analytic and not self.layout.mesh_points
+            ):
+                return False
+        return True
+
+    def set_scene(self, scene) -> None:
+        """Solve against ``scene`` from now on (same functions: the obstacles are
+        parameters). ``scene`` must :meth:`fit <fits>` the layout.
+
+        Raises
+        ------
+        ValueError
+            It does not fit (an obstacle type without slots, a mesh without surface
+            points).
+        """
+        if not self.fits(scene):
+            raise ValueError("the scene has obstacle types the path problem has no rows for")
+        self.scene = scene
+        self._index_scene(scene)
+        self._fill_slots()
+
+    def node_column(self, j: int) -> int:
+        """First column of node ``T_j`` in ``x`` (-1: a fixed node of the straight prefix)."""
+        i = j - self.prefix - 1
+        return 3 * i if 0 <= i < self.n_free else -1
+
+    def set_window(self, x, free_nodes, free_fraction: bool) -> None:
+        """Re-optimise only nodes ``free_nodes`` (indices ``j`` of ``T_j``) and, with
+        ``free_fraction``, the goal fraction: every other variable is fixed at its value
+        in ``x`` (``lbx = ubx``), and the rows that touch no free variable are switched
+        off (:attr:`row_mask`, :attr:`base_keep`); ``free_nodes=None`` frees everything
+        again. The functions stay the same (receding-horizon windows,
+        :mod:`hrm_opt.methods.traverse.receding`)."""
+        if free_nodes is None:
+            self.lbx, self.ubx = self._lbx0.copy(), self._ubx0.copy()
+            self.row_mask = self.base_keep = None
+            return
+        x = np.asarray(x, dtype=float)
+        free = np.zeros(len(x), dtype=bool)
+        free_node = np.zeros(self.k + 1, dtype=bool)
+        for j in free_nodes:
+            col = self.node_column(int(j))
+            if col >= 0:
+                free[col : col + 3] = True
+                free_node[int(j)] = True
+        free[-1] = bool(free_fraction)
+        self.lbx = np.where(free, self._lbx0, x)
+        self.ubx = np.where(free, self._ubx0, x)
+        mask = np.zeros(self.n_g, dtype=bool)
+        for grp in self.groups:
+            for r in range(grp.stop - grp.start):
+                nodes, uses_f = self._row_nodes(grp, r)
+                mask[grp.start + r] = bool(free_node[nodes].any()) or (uses_f and free[-1])
+        self.row_mask = mask
+        self.base_keep = mask[self.base_rows]
+
+    def _row_nodes(self, grp: RowGroup, r: int) -> tuple[list, bool]:
+        """The nodes ``T_j`` row ``r`` of a group depends on, and whether it uses ``f``."""
+        k, prefix = self.k, self.prefix
+        if grp.name == "link":  # link i joins T_{i-1} and T_i
+            i = prefix + 1 + r
+            return [i - 1, i], False
+        if grp.name == "goal":
+            return [k - 1, k], True
+        c = prefix + r if grp.name == "bend" else grp.corner  # at T_c
+        nodes = [j for j in (c - 1, c, c + 1) if j >= 0]
+        return nodes, grp.name == "clearance" and c == k - 1
 
     # ------------------------------------------------------------------ functions
     # each built (or loaded from the disk cache) on first use; see PathFormulation
@@ -944,16 +1057,16 @@ class PathOptProblem:
         nodes = np.vstack([self.start - self.L * self.heading, initial.nodes])
         grow = self.d_w + opts.near_distance
         out = []
-        for name in sorted(self._by_type):
-            ids = self._by_type[name]
-            lo_o, hi_o = self.scene.aabb_lower[ids], self.scene.aabb_upper[ids]
+        for name in sorted(self._type_counts):
+            ids = self._by_type.get(name, [])
             need = int(opts.slots) if opts.slots > 0 else 1
-            for c in range(self.prefix, self.k) if opts.slots <= 0 else ():
+            for c in range(self.prefix, self.k) if opts.slots <= 0 and ids else ():
+                lo_o, hi_o = self.scene.aabb_lower[ids], self.scene.aabb_upper[ids]
                 tri = nodes[c : c + 3]
                 lo, hi = tri.min(axis=0) - grow, tri.max(axis=0) + grow
                 near = np.all((lo_o <= hi) & (hi_o >= lo), axis=1)
                 need = max(need, int(near.sum()))
-            out.append((name, slot_count(min(need, len(ids)))))
+            out.append((name, slot_count(min(need, self._type_counts[name]))))
         return tuple(out)
 
     def _assign_slots(self, pts) -> None:
@@ -961,7 +1074,7 @@ class PathOptProblem:
         obstacles of that type (AABB distance from the corner's samples)."""
         lay = self.layout
         for name, n in lay.slots:
-            ids = self._by_type[name]
+            ids = self._by_type.get(name, [])
             if len(ids) <= n:
                 continue
             lo_o, hi_o = self.scene.aabb_lower[ids], self.scene.aabb_upper[ids]
@@ -1222,7 +1335,7 @@ class PathOptProblem:
             near[c] = set(self.scene.nearby(q.min(axis=0), q.max(axis=0), reach).tolist())
         self._assign_slots(pts)
         for name, n in self.layout.slots:
-            ids = set(self._by_type[name])
+            ids = set(self._by_type.get(name, []))
             if len(ids) > n and any(len(ids & near[c]) > n for c in near):
                 self.slot_overflow = True
         for grp in self.groups:
@@ -1233,6 +1346,8 @@ class PathOptProblem:
                     mask[grp.start : grp.stop] = False
             elif self._slot_obstacle[(grp.corner, grp.kind, grp.slot)] not in near[grp.corner]:
                 mask[grp.start : grp.stop] = False  # far, or an empty slot
+        if self.row_mask is not None:  # a window: only the rows of its free variables
+            mask &= self.row_mask
         return mask
 
     def bounds(self, active) -> tuple[np.ndarray, np.ndarray]:

@@ -283,6 +283,7 @@ class SqpSolver:
         self.eq = eq
         self.rows_eq = np.flatnonzero(eq)
         self.rows_in = np.flatnonzero(~eq)
+        self._free = slice(None)  # the free columns of x (all but a window's fixed ones)
         self.scale = scale
         self.band = np.inf
         self.build_time_s = po.build_time_s + time.perf_counter() - t0
@@ -303,7 +304,7 @@ class SqpSolver:
         """``rows`` with the pieces' Jacobian (evaluated again at ``x`` if missing)."""
         return rows if rows.Ji is not None else self._rows(x, p, active, jacobian=True)
 
-    def solve(self, x0, reference, options: SqpOptions) -> dict:
+    def solve(self, x0, reference, options: SqpOptions, resume: dict | None = None) -> dict:
         """Run the SQP from ``x0``.
 
         Parameters
@@ -313,6 +314,10 @@ class SqpSolver:
         reference : NodePath
             The reference the deviation term and the parameters follow.
         options : SqpOptions
+        resume : dict, optional
+            :attr:`last_state` of an earlier solve to go on from (its penalty ``mu``,
+            trust radius ``delta`` and multipliers ``lam_g``), e.g. after a caller's time
+            cap stopped it; default: start afresh from the options.
 
         Returns
         -------
@@ -326,6 +331,14 @@ class SqpSolver:
         self.band = 0.02 + 2 * options.trust_radius
         x = np.asarray(x0, dtype=float).copy()
         n = len(x)
+        # a window (PathOptProblem.set_window): the QPs are over the free columns only,
+        # and the rows that touch none of them are left out
+        keep = np.ones(len(self.eq), dtype=bool) if po.base_keep is None else po.base_keep
+        self.rows_eq = np.flatnonzero(self.eq & keep)
+        self.rows_in = np.flatnonzero(~self.eq & keep)
+        F = np.flatnonzero(po.lbx < po.ubx)
+        self._free = F = slice(None) if len(F) == n else F
+        x = self.last_x = np.clip(x, po.lbx, po.ubx)
         p = po.parameters(x, reference)
         active = po.active_rows(x)
         mu = float(options.penalty)
@@ -334,6 +347,8 @@ class SqpSolver:
         counts = {"qp": 0, "elastic": 0, "accepted": 0}
         qp_time = 0.0
         lam_g = np.zeros(len(self.eq))
+        if resume is not None:
+            mu, delta, lam_g = resume["mu"], resume["delta"], np.array(resume["lam_g"])
         history: list[float] = []
         message = "iteration limit"
         converged = False
@@ -342,6 +357,8 @@ class SqpSolver:
         d_prev = None  # the last QP's step: the warm start of the next QP
         deadline = current_deadline()  # the run's budget (time_limit), every step
         for it in range(options.max_iterations):
+            #: where the solve stands, for a caller that stops it and goes on later
+            self.last_state = {"mu": mu, "delta": delta, "lam_g": lam_g}
             deadline.check(f"solving with SQP (step {it + 1})")
             if rows is None:
                 rows = self._rows(x, p, active, jacobian=True)
@@ -370,17 +387,24 @@ class SqpSolver:
             lb_d = np.maximum(-delta, lbx - x)
             ub_d = np.minimum(delta, ubx - x)
             init = None if d_prev is None else np.clip(d_prev, lb_d, ub_d)
+            # the QP over the free columns (all of them outside a window)
+            Hq = H if isinstance(F, slice) else H[np.ix_(F, F)]
+            gq = gf[F]
+            Jeq, Jiq = Je[:, F], Ji[:, F]
+            lbq, ubq = lb_d[F], ub_d[F]
+            initq = None if init is None else init[F]
+            rows_q = _Rows(ge, gi, Jeq, None, Jiq, rows.n_base)
             t_qp = time.perf_counter()
             # the plain QP first (linearised rows enforced) unless one row alone cannot be
             # met in the trust region; if it has no solution, the elastic QP
             sol, is_elastic, err = None, False, None
-            tries = (True,) if _surely_infeasible(ge, gi, Je, Ji, lb_d, ub_d) else (False, True)
+            tries = (True,) if _surely_infeasible(ge, gi, Jeq, Jiq, lbq, ubq) else (False, True)
             for is_elastic in tries:
                 try:
                     if is_elastic:
-                        sol = _elastic_qp(elastic_name, H, gf, rows, lb_d, ub_d, mu, init)
+                        sol = _elastic_qp(elastic_name, Hq, gq, rows_q, lbq, ubq, mu, initq)
                     else:
-                        sol = _solve_qp(ordinary, H, gf, -Ji, gi, Je, -ge, lb_d, ub_d, init)
+                        sol = _solve_qp(ordinary, Hq, gq, -Jiq, gi, Jeq, -ge, lbq, ubq, initq)
                 except Exception as exc:  # backend failure: a result, not a crash
                     err = exc
                     break
@@ -401,7 +425,8 @@ class SqpSolver:
                     message = "QP failed at the smallest trust region"
                     break
                 continue
-            d = z[:n]
+            d = np.zeros(n)
+            d[F] = z[: len(gq)]
             d_prev = d
             lin_e = ge + Je @ d
             lin_i = gi + Ji @ d
@@ -442,7 +467,7 @@ class SqpSolver:
             )  # fmt: skip
             ratio = actual / pred
             if ratio > 0.1:
-                x = x_new
+                x = self.last_x = x_new  # (the iterate so far, for a caller's time cap)
                 counts["accepted"] += 1
                 if ratio > 0.4:
                     delta = min(delta * 2.0, 0.2)
@@ -501,7 +526,9 @@ class SqpSolver:
         else:
             J_bad = rows_new.Jb[bad_b]
         rhs = -np.concatenate([rows_new.ge, rows_new.gi[:nb][bad_b], rows_new.gi[nb:][bad_p]])
-        d_c = np.linalg.lstsq(np.vstack([rows.Je, J_bad]), rhs, rcond=None)[0]
+        F = self._free
+        d_c = np.zeros(len(x_new))
+        d_c[F] = np.linalg.lstsq(np.vstack([rows.Je, J_bad])[:, F], rhs, rcond=None)[0]
         soc = f"rej{np.abs(d_c).max():.2g}"
         if np.all(np.isfinite(d_c)) and np.abs(d + d_c).max() <= 1.5 * delta:
             x_soc = np.clip(x_new + d_c, po.lbx, po.ubx)

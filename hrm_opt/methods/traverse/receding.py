@@ -1,0 +1,580 @@
+"""``receding``: receding-horizon re-optimisation of the path ahead while the base advances.
+
+The paper plans once, offline, for a known scene (its section V names that as the
+limitation). Here the path is re-optimised as the base moves and as the sensor reveals
+the scene, with the very problem and solver of ``sqp``
+(:mod:`hrm_opt.methods.traverse.path_problem`, :class:`~hrm_opt.methods.traverse.sqp.SqpSolver`):
+no second formulation, its functions built once.
+
+**What is fixed.** Under follow-the-leader tracking (:class:`~hrm_opt.geometry.tracking.SlidingWindow`)
+the arm's configuration at base travel ``d_B`` depends only on the nodes up to the end of
+the link the tip is on, ``T_c`` with ``c = floor(d_B / L_D) + 1``. A node is *laid down*
+(committed) once the tip may reach its link within the next control period, and never
+moves again: the executed motion is then the follow-the-leader motion of the final path,
+which is what the certifier replays.
+
+**The window.** At a step the decision variables are the ``horizon`` nodes after the last
+laid-down one (all the remaining nodes with ``horizon = 0``), and the goal fraction once
+``T_k`` is among them; the nodes beyond the horizon keep their last values
+(:meth:`~hrm_opt.methods.traverse.path_problem.PathOptProblem.set_window` fixes them
+through the variable bounds and switches off the rows that touch no free variable, so
+the QPs are only as large as the window). The window is re-optimised, warm-started from
+the previous solution, when the horizon slides (a node is laid down) or the scene
+changes; between those steps the plan stands and the step only issues commands.
+
+**The scene.** The obstacles known at a step are the problem's scene with its
+``[[events]]`` up to ``d_B`` applied (:meth:`~hrm_opt.problem.problem.Problem.scene_at`),
+or what the caller passes as ``scene_update``. The layout's slots fit every scene the
+problem's events lead to, so a scene change only changes parameters.
+
+**Safety.** A step never returns a colliding command:
+
+* the laid-down corners are checked against the scene known now (their 3DSE rows); one
+  that an obstacle now reaches cannot be avoided any more, and the base stops;
+* a window with no feasible solution (the SQP ends infeasible) stops the base, naming the
+  binding row's obstacle;
+* the commanded configurations of the next period are checked by the independent
+  certifier (:class:`~hrm_opt.certify.certifier.Certifier`) against the scene known now;
+* a window that is not solved within ``step_time_limit`` holds the base for the period
+  (command: stay), and the next step continues from the last iterate.
+
+The ``receding`` method runs this loop over a whole traverse, period by period, and
+returns the laid-down path; like every method it is then certified, against the scene
+valid at each stretch of the motion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hrm_opt.certify.certifier import Certifier
+from hrm_opt.exceptions import BadInputError, TimeLimitReached
+from hrm_opt.geometry.scene import Scene
+from hrm_opt.geometry.tracking import NodePath, SlidingWindow
+from hrm_opt.methods.base import PathPlan
+from hrm_opt.methods.deadline import current_deadline, time_budget
+from hrm_opt.methods.options import as_options
+from hrm_opt.methods.registry import register_method
+from hrm_opt.methods.traverse.path_problem import PathOptProblem
+from hrm_opt.methods.traverse.sqp import SqpOptions, SqpSolver, resolve_qp_solvers
+from hrm_opt.ranges import MAX_TIME_LIMIT, option
+from hrm_opt.result import Status
+
+__all__ = ["RecedingOptions", "Replanner", "Window", "solve_receding", "STEP_STATUSES"]
+
+#: What a step did: ``advance`` (commands for the next period), ``hold`` (the window was
+#: not solved in time: stay, try again next period), ``stop`` (no safe way on: the base
+#: stops for good), ``done`` (the tip is at the path's end).
+STEP_STATUSES = ("advance", "hold", "stop", "done")
+
+#: Largest row violation of an accepted window (rows in their own units, as ``sqp``).
+_FEASIBLE = 1e-4
+
+
+@dataclass(frozen=True)
+class RecedingOptions(SqpOptions):
+    """Options of the ``receding`` method and :class:`Replanner` (those of
+    :class:`~hrm_opt.methods.traverse.sqp.SqpOptions` - the first plan and every window
+    are solved by that SQP - and these).
+
+    Attributes
+    ----------
+    horizon : int
+        Nodes after the last laid-down one that a step re-optimises; 0 = all the
+        remaining ones. Default 8 (an arm of hrm18); range [0, 10000].
+    period : float
+        Base travel of one control period [m]: a step's commands reach ``d_B + period``.
+        Default 0.01; range (0, 1] m.
+    step_time_limit : float
+        Time cap of one window's re-optimisation [s]; reaching it holds the base for the
+        period. Default 0.05; range (0, 86400] s.
+    window_iterations : int
+        SQP iterations of one window's re-optimisation at most. Default 25; range
+        [1, 100000].
+    command_samples : int
+        Configurations in a step's commands (from ``d_B`` to ``d_B + period``). Default
+        3; range [2, 1000].
+    max_holds : int
+        The ``receding`` method's loop: consecutive holds after which the traverse ends
+        stopped. Default 20; range [1, 100000].
+    time_limit : float
+        Wall-clock limit of the whole ``receding`` run [s] (the first plan, every step,
+        the certification). Default 30; range (0, 86400] s.
+    """
+
+    horizon: int = option(8, ge=0, le=10000)
+    period: float = option(0.01, gt=0.0, le=1.0, unit="m")
+    step_time_limit: float = option(0.05, gt=0.0, le=MAX_TIME_LIMIT, unit="s")
+    window_iterations: int = option(25, ge=1, le=100000)
+    command_samples: int = option(3, ge=2, le=1000)
+    max_holds: int = option(20, ge=1, le=100000)
+
+
+@dataclass
+class Window:
+    """What one :meth:`Replanner.step` decided.
+
+    Attributes
+    ----------
+    travel : float
+        Base travel ``d_B`` of the step [m].
+    status : str
+        One of :data:`STEP_STATUSES`.
+    path : NodePath or None
+        The whole path as planned now (None before a first plan exists).
+    committed : int
+        Nodes ``T_0 .. T_committed`` are laid down.
+    free_nodes : tuple of int
+        Indices ``j`` of the nodes ``T_j`` this step re-optimised (empty when it did not).
+    replanned : bool
+        The window was re-optimised at this step.
+    travels : (M,) array
+        Base travels of the commands [m] (``[d_B]`` when the base holds or stops).
+    commands : (M, nq) array or None
+        Joint commands for the next period [rad, m] (the current configuration when
+        the base holds or stops).
+    solve_time_s : float
+        Time of the window's re-optimisation [s] (0 when there was none).
+    step_time_s : float
+        Time of the whole step [s]: scene update, re-optimisation, commands and their
+        check.
+    iterations : int
+        SQP iterations of the re-optimisation.
+    message : str
+    blocking : str
+        The obstacle that stopped the base ("" otherwise).
+    clearance_m : float
+        The certifier's smallest clearance over the commands [m].
+    scene_changed : bool
+        The scene known at this step differs from the previous step's.
+    """
+
+    travel: float
+    status: str
+    path: NodePath | None
+    committed: int = 0
+    free_nodes: tuple = ()
+    replanned: bool = False
+    travels: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    commands: np.ndarray | None = None
+    solve_time_s: float = 0.0
+    step_time_s: float = 0.0
+    iterations: int = 0
+    message: str = ""
+    blocking: str = ""
+    clearance_m: float = math.nan
+    scene_changed: bool = False
+
+
+def _layout_scenes(problem) -> list:
+    """The scenes a problem's events lead to (each after one more event)."""
+    return [problem.scene_at(e.at_travel) for e in problem.events]
+
+
+class Replanner:
+    """Receding-horizon re-optimisation of a traverse (see the module docstring).
+
+    The first plan is made on construction: the warm start of ``options.warm_start`` and
+    a full SQP solve on the scene known at ``d_B = 0``. Then call :meth:`step` once per
+    control period with the base's travel.
+
+    Parameters
+    ----------
+    problem : Problem
+        A traverse.
+    options : RecedingOptions or dict, optional
+    seed : int
+        Seed of the warm start's reference planner.
+
+    Raises
+    ------
+    BadInputError
+        Not a traverse, or bad options.
+
+    Examples
+    --------
+    >>> rp = Replanner(problem)                                   # doctest: +SKIP
+    >>> d = 0.0
+    >>> while (w := rp.step(d)).status in ("advance", "hold"):   # doctest: +SKIP
+    ...     send(w.commands)
+    ...     d = w.travels[-1]
+    """
+
+    def __init__(self, problem, options=None, seed: int = 0):
+        from hrm_opt.methods.warm_start import initial_path
+
+        if problem.task.kind != "traverse":
+            raise BadInputError(
+                f"the receding replanner plans traverses, not {problem.task.kind} tasks",
+                field="task.kind",
+            )
+        self.problem = problem
+        self.options = opts = as_options(RecedingOptions, options, "methods.receding")
+        resolve_qp_solvers(opts)  # an unknown QP backend fails here, before any work
+        self.robot = problem.robot
+        self.L = float(self.robot.link_length)
+        self.travel = 0.0
+        self.windows: list[Window] = []
+        self._events_applied = 0
+        self._certifiers: dict = {}
+        self._stopped: Window | None = None
+        self._pending = None  # the last iterate of a window stopped by its time cap
+        self._stale = False  # the plan does not fit the scene or window yet
+        self._resume = None  # the SQP's state when its time cap stopped it
+        self._holds = 0
+        t0 = time.perf_counter()
+        self.timings: dict = {}
+        initial, ref, timings, error = initial_path(problem, opts.warm_start, seed)
+        self.timings.update({k: v for k, v in timings.items() if isinstance(v, int | float)})
+        self.reference_curve = ref
+        if initial is None:
+            self.path = None
+            self._stop(0.0, f"no first plan: no reference: {error}")
+            return
+        self.reference = initial
+        self.scene = problem.scene_at(0.0)
+        self._events_applied = sum(1 for e in problem.events if e.at_travel <= 0.0)
+        scenes = _layout_scenes(problem)
+        most = max(
+            [1]
+            + [sum(type(o) is type(p) for p in sc.obstacles) for sc in [self.scene, *scenes]
+               for o in sc.obstacles if o.analytic]
+        )  # fmt: skip
+        path_opts = dataclasses.replace(opts.path_options(), slots=most)
+        tb = time.perf_counter()
+        self.po = po = PathOptProblem(
+            problem, initial, path_opts, scene=self.scene, layout_scenes=scenes
+        )
+        self.solver = SqpSolver(po)
+        self.timings["build_s"] = time.perf_counter() - tb
+        self.k = po.k
+        ts = time.perf_counter()
+        out = self.solver.solve(po.x_from_path(initial), initial, opts)
+        self.timings["first_plan_s"] = time.perf_counter() - ts
+        self.x = out["x"]
+        self.committed = 0
+        viol = po.violations(out["x"], out["p"])
+        if viol.max(initial=0.0) > _FEASIBLE:
+            self.path = None
+            name = self._blocking(out["x"], out["p"])
+            self._stop(0.0, f"no feasible first plan: {po.binding(out['x'], out['p'])}", name)
+        else:
+            self.path = po.path_from_x(self.x)
+        self.timings["setup_s"] = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ helpers
+    def _stop(self, d: float, message: str, blocking: str = "") -> Window:
+        w = Window(d, "stop", getattr(self, "path", None), getattr(self, "committed", 0),
+                   message=message, blocking=blocking)  # fmt: skip
+        self._stopped = w
+        return w
+
+    def _blocking(self, x, p) -> str:
+        """The obstacle of the most violated (else the tightest) clearance row ("" if
+        none is a clearance row)."""
+        po = self.po
+        g = np.asarray(po.g_fn(x, p)).reshape(-1)
+        rows = po.row_mask if po.row_mask is not None else np.ones(po.n_g, bool)
+        best, name = np.inf, ""
+        for grp in po.groups:
+            if grp.name != "clearance" or not rows[grp.start]:
+                continue
+            v = float(g[grp.start])
+            if v < best:
+                if grp.kind == "mesh":
+                    src = po._point_source.get(grp.corner)
+                    j = int(src[0]) if src is not None and len(src) else -1
+                else:
+                    j = po.slot_obstacle(grp)
+                if j >= 0:
+                    best, name = v, po.scene.obstacles[j].name
+        return name
+
+    def _certifier(self) -> Certifier:
+        key = id(self.scene)
+        c = self._certifiers.get(key)
+        if c is None:
+            self._certifiers = {key: Certifier(self.problem, obstacles=self.scene.obstacles)}
+            c = self._certifiers[key]
+        return c
+
+    def _committed_at(self, d: float) -> int:
+        """Nodes laid down once the base may travel to ``d`` [m]."""
+        return int(min(self.k, math.floor(d / self.L - 1e-9) + 1))
+
+    def _update_scene(self, d: float, scene_update) -> bool:
+        """Apply the problem's events up to ``d`` (or ``scene_update``); True if the
+        scene changed."""
+        problem = self.problem
+        if scene_update is not None:
+            if isinstance(scene_update, Scene):
+                self.scene = scene_update
+            else:
+                obstacles = {o.name: o for o in self.scene.obstacles}
+                for e in scene_update:
+                    if e.action == "remove":
+                        obstacles.pop(e.name, None)
+                    else:
+                        obstacles[e.name] = e.obstacle
+                self.scene = Scene(list(obstacles.values()))
+            changed = True
+        else:
+            n = sum(1 for e in problem.events if e.at_travel <= d)
+            changed = n > self._events_applied
+            if changed:
+                self.scene = problem.scene_at(d)
+            self._events_applied = n
+        if changed:
+            if not self.po.fits(self.scene):  # a type the layout has no rows for: new ones
+                po = PathOptProblem(problem, self.reference, self.po.options, scene=self.scene)
+                self.po, self.solver = po, SqpSolver(po)
+            else:
+                self.po.set_scene(self.scene)
+        return changed
+
+    def _laid_down_ok(self, x) -> tuple[bool, str]:
+        """Whether the laid-down corners (all of whose nodes are fixed) clear the scene
+        known now, by their 3DSE rows; else the obstacle that reaches one."""
+        po = self.po
+        if self.committed < 1:
+            return True, ""
+        saved = po.row_mask, po.base_keep, po.lbx, po.ubx
+        po.set_window(x, range(0, self.committed + 1), False)
+        fixed_rows = po.row_mask.copy()
+        po.row_mask, po.base_keep, po.lbx, po.ubx = saved
+        p = po.parameters(x, self.reference)
+        g = np.asarray(po.g_fn(x, p)).reshape(-1)
+        active = po.active_rows(x) if po.row_mask is None else po.active_rows(x)
+        for grp in po.groups:
+            if grp.name != "clearance" or not fixed_rows[grp.start]:
+                continue
+            nodes, _ = po._row_nodes(grp, 0)
+            if max(nodes) > self.committed or not active[grp.start]:
+                continue
+            if g[grp.start] < -_FEASIBLE:
+                j = po.slot_obstacle(grp)
+                if grp.kind == "mesh":
+                    src = po._point_source.get(grp.corner)
+                    j = int(src[0]) if src is not None and len(src) else -1
+                return False, po.scene.obstacles[j].name if j >= 0 else ""
+        return True, ""
+
+    def _tracking(self, path: NodePath) -> SlidingWindow:
+        """The follow-the-leader tracking of ``path`` (made once per planned path)."""
+        if getattr(self, "_track", (None,))[0] is not path:
+            self._track = (path, SlidingWindow(self.robot, path))
+        return self._track[1]
+
+    def _commands(self, d: float, path: NodePath, hold: bool):
+        """Travels and configurations of the next period (or the current one)."""
+        window = self._tracking(path)
+        end = window.travel_max
+        if hold or d >= end - 1e-12:
+            ds = np.array([min(d, end)])
+        else:
+            ds = np.linspace(d, min(end, d + self.options.period), self.options.command_samples)
+        return ds, window.configurations(ds)
+
+    # ------------------------------------------------------------------ the step
+    def step(self, d_B: float, scene_update=None) -> Window:
+        """One control period: take in the scene, re-optimise the window if needed,
+        return the commands.
+
+        Parameters
+        ----------
+        d_B : float
+            Base travel now [m]; never less than at the previous step.
+        scene_update : Scene or sequence of SceneEvent, optional
+            What the sensor knows now: the whole scene, or events to apply to the
+            current one. Default: the problem's own ``[[events]]`` up to ``d_B``.
+
+        Returns
+        -------
+        Window
+            Never raises for an infeasible window or a time cap: those are ``stop``
+            and ``hold`` with a message.
+
+        Raises
+        ------
+        BadInputError
+            ``d_B`` is not finite, negative, or less than at the previous step.
+        """
+        t0 = time.perf_counter()
+        d = float(d_B)
+        if not math.isfinite(d) or d < 0.0 or d < self.travel - 1e-12:
+            raise BadInputError(
+                f"base travel must be finite and not below the last step's "
+                f"{self.travel:.4f} m, got {d_B!r}",
+                field="d_B",
+            )
+        self.travel = d
+        if self._stopped is not None:
+            w = dataclasses.replace(self._stopped, travel=d, step_time_s=0.0)
+            return self._record(w, t0)
+        opts = self.options
+        changed = self._update_scene(d, scene_update)
+        committed = self._committed_at(d + opts.period)
+        slid = committed > self.committed
+        self.committed = max(self.committed, committed)
+        window = Window(d, "advance", self.path, self.committed, scene_changed=changed)
+        if changed:
+            ok, name = self._laid_down_ok(self.x)
+            if not ok:
+                return self._record(self._stop(
+                    d, f"stopped at d_B = {d:.4f} m: {name} reaches the laid-down path", name
+                ), t0)  # fmt: skip
+        if changed or slid or self._stale:
+            self._stale = True
+            result = self._reoptimise(d, window)
+            if result is not None:
+                return self._record(result, t0)
+        ds, qs = self._commands(d, self.path, hold=False)
+        cert = self._certifier().check(qs, at=ds)
+        window.travels, window.commands = ds, qs
+        window.clearance_m = float(cert.min_clearance_m)
+        if not cert.passed:
+            reason = "; ".join(cert.failures)
+            name = str(cert.clearance_obstacle or "")
+            return self._record(self._stop(d, f"stopped at d_B = {d:.4f} m: commands would "
+                                              f"fail the certifier: {reason}", name), t0)  # fmt: skip
+        if ds[-1] >= self._tracking(self.path).travel_max - 1e-12 and len(ds) == 1:
+            window.status = "done"
+            window.message = "the tip is at the path's end"
+        self._holds = 0
+        return self._record(window, t0)
+
+    def _reoptimise(self, d: float, window: Window) -> Window | None:
+        """Re-optimise the window in place; a hold or stop window when it fails."""
+        po, opts = self.po, self.options
+        first = max(self.committed, po.prefix) + 1
+        last = self.k if opts.horizon <= 0 else min(self.k, self.committed + opts.horizon)
+        free = tuple(range(first, last + 1))
+        if not free:  # everything is laid down
+            return None
+        x0 = self.x if self._pending is None else self._pending
+        po.set_window(x0, free, free_fraction=last == self.k)
+        wopts = dataclasses.replace(opts, max_iterations=opts.window_iterations)
+        ts = time.perf_counter()
+        timed_out = False
+        try:
+            with time_budget(opts.step_time_limit):
+                out = self.solver.solve(x0, self.reference, wopts, resume=self._resume)
+        except TimeLimitReached:
+            timed_out, out = True, None
+            # go on from here next period, with the solver's penalty and trust radius
+            self._pending, self._resume = self.solver.last_x, self.solver.last_state
+        window.solve_time_s = time.perf_counter() - ts
+        window.free_nodes, window.replanned = free, True
+        if timed_out:
+            return self._hold(d, window, f"window not solved within {opts.step_time_limit * 1e3:.0f} ms")
+        x, p = out["x"], out["p"]
+        window.iterations = int(out["iterations"])
+        viol = po.violations(x, p, po.row_mask)
+        if viol.max(initial=0.0) <= _FEASIBLE:
+            self.x, self._pending, self._stale, self._resume = x, None, False, None
+            self.path = po.path_from_x(x)
+            window.path = self.path
+            window.message = f"window T_{free[0]}..T_{free[-1]} re-optimised: {out['message']}"
+            return None
+        if out.get("converged") is False and "infeasible" not in out["message"]:
+            self._pending = x  # iteration cap: go on from here next period
+            self._resume = self.solver.last_state
+            return self._hold(d, window, f"window not solved in {out['iterations']} iterations")
+        name = self._blocking(x, p)
+        return self._stop(
+            d, f"stopped at d_B = {d:.4f} m: no feasible window T_{free[0]}..T_{free[-1]} "
+               f"({out['message']}); binding: {po.binding(x, p, po.row_mask)}", name,
+        )  # fmt: skip
+
+    def _hold(self, d: float, window: Window, message: str) -> Window:
+        self._holds += 1
+        ds, qs = self._commands(d, self.path, hold=True)
+        window.status, window.message = "hold", message
+        window.travels, window.commands = ds, qs
+        if self._holds >= self.options.max_holds:
+            return self._stop(d, f"stopped at d_B = {d:.4f} m: {message}, {self._holds} periods "
+                                 "in a row")  # fmt: skip
+        return window
+
+    def _record(self, w: Window, t0: float) -> Window:
+        w.step_time_s = time.perf_counter() - t0
+        if w.status == "stop" and (w.commands is None or not len(w.travels)):
+            if self.path is not None:
+                try:
+                    w.travels, w.commands = self._commands(w.travel, self.path, hold=True)
+                except BadInputError:
+                    pass
+        self.windows.append(w)
+        return w
+
+    # ------------------------------------------------------------------ summary
+    def statistics(self) -> dict:
+        """Counts and times of the steps so far (times in seconds)."""
+        solves = np.array([w.solve_time_s for w in self.windows if w.replanned])
+        steps = np.array([w.step_time_s for w in self.windows])
+        out = {
+            "steps": len(self.windows),
+            "replans": int(len(solves)),
+            "holds": sum(w.status == "hold" for w in self.windows),
+            "window_iterations": sum(w.iterations for w in self.windows),
+            "reoptimisation_total_s": float(solves.sum()) if len(solves) else 0.0,
+        }
+        if len(solves):
+            out["reoptimisation_median_s"] = float(np.median(solves))
+            out["reoptimisation_p99_s"] = float(np.percentile(solves, 99))
+            out["reoptimisation_max_s"] = float(solves.max())
+        if len(steps):
+            out["step_median_s"] = float(np.median(steps))
+            out["step_max_s"] = float(steps.max())
+        return out
+
+
+def solve_receding(problem, options=None, seed: int = 0) -> PathPlan:
+    """Run a :class:`Replanner` over the whole traverse, period by period, and return the
+    laid-down path (certified afterwards like every method's, against the scene valid at
+    each stretch). A stop is ``INFEASIBLE`` with the step's message and the blocking
+    obstacle in ``stats``."""
+    opts = as_options(RecedingOptions, options, "methods.receding")
+    t0 = time.perf_counter()
+    with time_budget(opts.time_limit):
+        try:
+            rp = Replanner(problem, opts, seed)
+            d = 0.0
+            while True:
+                current_deadline().check("running the receding-horizon loop")
+                w = rp.step(d)
+                if w.status in ("stop", "done"):
+                    break
+                d = float(w.travels[-1])
+        except TimeLimitReached as exc:
+            return PathPlan(None, Status.FAILED, f"receding: {exc}",
+                            solve_time_s=time.perf_counter() - t0,
+                            stats={"time_limit_s": exc.limit_s, "time_limit_phase": exc.phase})  # fmt: skip
+    stats = {**rp.statistics(), "horizon": opts.horizon, "period_m": opts.period}
+    timings = dict(rp.timings)
+    timings["solve_s"] = time.perf_counter() - t0 - timings.get("build_s", 0.0)
+    if w.status == "stop":
+        stats.update(stopped_at_m=w.travel, blocking=w.blocking)
+        return PathPlan(None, Status.INFEASIBLE, f"receding: {w.message}",
+                        solve_time_s=timings["solve_s"], reference=rp.reference_curve,
+                        timings=timings, stats=stats)  # fmt: skip
+    msg = (f"receding: {stats['steps']} steps, {stats['replans']} windows re-optimised"
+           f" ({stats['reoptimisation_total_s'] * 1e3:.0f} ms in all)")  # fmt: skip
+    return PathPlan(rp.path, Status.SUCCESS, msg, solve_time_s=timings["solve_s"],
+                    reference=rp.reference_curve, timings=timings, stats=stats)  # fmt: skip
+
+
+register_method(
+    "receding",
+    "traverse",
+    RecedingOptions,
+    solve_receding,
+    color="#bcbd22",
+    summary="receding-horizon re-optimisation of the path ahead as the base advances and "
+    "the scene changes (the sqp problem and solver)",
+)
