@@ -344,17 +344,16 @@ class Replanner:
         if self.committed < 1:
             return True, ""
         saved = po.row_mask, po.base_keep, po.lbx, po.ubx
-        po.set_window(x, range(0, self.committed + 1), False)
-        fixed_rows = po.row_mask.copy()
-        po.row_mask, po.base_keep, po.lbx, po.ubx = saved
+        po.set_window(None, None, False)
         p = po.parameters(x, self.reference)
+        active = po.active_rows(x)  # every row near an obstacle, not just a window's
+        po.row_mask, po.base_keep, po.lbx, po.ubx = saved
         g = np.asarray(po.g_fn(x, p)).reshape(-1)
-        active = po.active_rows(x) if po.row_mask is None else po.active_rows(x)
         for grp in po.groups:
-            if grp.name != "clearance" or not fixed_rows[grp.start]:
+            if grp.name != "clearance" or not active[grp.start]:
                 continue
             nodes, _ = po._row_nodes(grp, 0)
-            if max(nodes) > self.committed or not active[grp.start]:
+            if max(nodes) > self.committed:
                 continue
             if g[grp.start] < -_FEASIBLE:
                 j = po.slot_obstacle(grp)
@@ -497,8 +496,14 @@ class Replanner:
         window.status, window.message = "hold", message
         window.travels, window.commands = ds, qs
         if self._holds >= self.options.max_holds:
+            name, binding = "", ""
+            if self._pending is not None:  # what the last iterate still violates
+                po = self.po
+                p = po.parameters(self._pending, self.reference)
+                name = self._blocking(self._pending, p)
+                binding = f"; binding: {po.binding(self._pending, p, po.row_mask)}"
             return self._stop(d, f"stopped at d_B = {d:.4f} m: {message}, {self._holds} periods "
-                                 "in a row")  # fmt: skip
+                                 f"in a row{binding}", name)  # fmt: skip
         return window
 
     def _record(self, w: Window, t0: float) -> Window:
