@@ -12,6 +12,13 @@ its diameter ``D = 2 d_w`` (the link radius of the robot, 50 mm for the default
 ``plates``
     Thin plates across the way, each with one vertical slot ``gap * D`` wide (and
     ``3 D`` high) at a random lateral and vertical offset.
+``events``
+    Two rows of ``cylinders`` whose scene changes during the traverse (``[[events]]``,
+    revealed at a base travel between 0.25 and 0.50 m, before the tip reaches the second
+    row): a post beside the second row's gap moves 15-45 mm into it, or moves 20-60 mm
+    along the way, or a small post (radius 15-25 mm) appears at one side of that gap.
+    Some of these close the gap for the arm (no path exists in the final scene), the rest
+    leave a way that a plan made once on the first scene may or may not keep clear of.
 ``rows``
     Reach problems (``kind = "reach"``) for the fixed-base ``hrm16``: ``rows`` rows of
     vertical posts (radius 30 mm, 1 m tall) across the arm's way, every gap of a row
@@ -58,6 +65,7 @@ __all__ = [
     "parse_family",
     "family_problems",
     "cylinders_toml",
+    "events_toml",
     "plates_toml",
     "rows_member",
     "RowsMember",
@@ -65,7 +73,7 @@ __all__ = [
     "MAX_FAMILY_SIZE",
 ]
 
-FAMILIES = ("cylinders", "plates", "rows")
+FAMILIES = ("cylinders", "plates", "rows", "events")
 
 #: Largest family ``n``: each member is a parsed problem held in memory (about 10 ms and
 #: 100 kB each), so 10 000 members take a couple of minutes and a gigabyte to plan.
@@ -294,16 +302,26 @@ def cylinders_toml(seed: int, gap: float, rows: int = 2) -> str:
     rows : int
         Number of post rows. Default 2.
     """
-    rng = np.random.default_rng(seed)
+    body, _, _, goal = _cylinder_rows(np.random.default_rng(seed), gap, rows)
+    head = _header(
+        f"cylinders_s{seed}_g{gap:.2f}".replace(".", "p"),
+        f"{rows} rows of posts, one gap of {gap:.2f} D per row (seed {seed})",
+    )
+    return head + body + _task(goal, seed)
+
+
+def _cylinder_rows(rng, gap: float, rows: int):
+    """The posts of a ``cylinders`` member: ``(toml, row x [m], gap centres [m], goal)``."""
     D = ARM_DIAMETER
     width = gap * D
     closed = 0.6 * D  # surface-to-surface spacing of the closed part: impassable
     pitch = 2 * POST_RADIUS + closed
     xs = 1.35 + 0.33 * np.arange(rows) + rng.uniform(-0.03, 0.03, rows)
     side = rng.choice([-1.0, 1.0])
-    body = ""
+    body, centres = "", []
     for r, x in enumerate(xs):
         centre = side * rng.uniform(0.02, 0.10)  # lateral position of the gap's middle
+        centres.append(centre)
         side = -side
         half = width / 2 + POST_RADIUS
         for s in (-1.0, 1.0):
@@ -311,11 +329,54 @@ def cylinders_toml(seed: int, gap: float, rows: int = 2) -> str:
                 y = centre + s * (half + j * pitch)
                 body += _cylinder(f"post_{r}_{'m' if s < 0 else 'p'}{j}", x, y)
     goal = [xs[-1] + 0.30, float(rng.uniform(-0.05, 0.05)), 0.0]
+    return body, xs, centres, goal
+
+
+def events_toml(seed: int, gap: float) -> str:
+    """One member of the ``events`` family as TOML text (see the module docstring).
+
+    Parameters
+    ----------
+    seed : int
+        Seed of this member (the layout of :func:`cylinders_toml` with two rows, then
+        the event).
+    gap : float
+        Gap width, surface to surface, as a multiple of the arm's diameter.
+    """
+    rng = np.random.default_rng(seed)
+    body, xs, centres, goal = _cylinder_rows(rng, gap, 2)
+    half = gap * ARM_DIAMETER / 2 + POST_RADIUS
+    at = float(rng.uniform(0.25, 0.50))
+    kind = ("squeeze", "shift", "debris")[int(rng.integers(3))]
+    side = float(rng.choice([-1.0, 1.0]))
+    name = f"post_1_{'m' if side < 0 else 'p'}0"  # beside the second row's gap
+    if kind == "squeeze":
+        shift = float(rng.uniform(0.015, 0.045))
+        y = centres[1] + side * (half - shift)
+        event = f'action = "move"\n[events.obstacle]\nname = "{name}"\n'
+        event += f"center = {_vec([xs[1], y, 0.0])}\n"
+        what = f"{name} moves {shift * 1000:.0f} mm into the gap"
+    elif kind == "shift":
+        dx = float(rng.choice([-1.0, 1.0]) * rng.uniform(0.02, 0.06))
+        y = centres[1] + side * half
+        event = f'action = "move"\n[events.obstacle]\nname = "{name}"\n'
+        event += f"center = {_vec([xs[1] + dx, y, 0.0])}\n"
+        what = f"{name} stands {dx * 1000:+.0f} mm along the way"
+    else:
+        r = float(rng.uniform(0.015, 0.025))
+        y = centres[1] + side * (gap * ARM_DIAMETER / 2 - r - float(rng.uniform(0.0, 0.02)))
+        x = xs[1] - float(rng.uniform(0.05, 0.12))
+        event = (
+            f'action = "add"\n[events.obstacle]\nname = "debris"\ntype = "cylinder"\n'
+            f"center = {_vec([x, y, 0.0])}\naxis = [0.0, 0.0, 1.0]\nradius = {r:.4f}\n"
+            "length = 0.6\n"
+        )
+        what = f"a post of radius {r * 1000:.0f} mm appears before the second gap"
     head = _header(
-        f"cylinders_s{seed}_g{gap:.2f}".replace(".", "p"),
-        f"{rows} rows of posts, one gap of {gap:.2f} D per row (seed {seed})",
+        f"events_s{seed}_g{gap:.2f}".replace(".", "p"),
+        f"2 rows of posts, gap {gap:.2f} D; at d_B = {at:.2f} m {what} (seed {seed})",
     )
-    return head + body + _task(goal, seed)
+    return head + body + _task(goal, seed) + f"\n[[events]]\nat_travel = {at:.4f}\n" + event
 
 
 def plates_toml(seed: int, gap: float, plates: int = 2) -> str:
@@ -554,7 +615,7 @@ def rows_member(
     )
 
 
-_MAKERS = {"cylinders": cylinders_toml, "plates": plates_toml}
+_MAKERS = {"cylinders": cylinders_toml, "plates": plates_toml, "events": events_toml}
 
 
 def family_texts(spec: FamilySpec | str) -> list[tuple[str, str]]:

@@ -9,6 +9,7 @@ message names the file, the field and what is wrong. The format is documented in
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -461,6 +462,19 @@ class Problem:
     description: str = ""
     files: dict = field(default_factory=dict)
     events: tuple = ()
+
+    def known_from_start(self) -> Problem:
+        """The same problem with its final scene (every event applied) known from the
+        start and no events: what a plan with full knowledge solves. Its text (and
+        :attr:`content_hash`) says so."""
+        if not self.events:
+            return self
+        return dataclasses.replace(
+            self,
+            scene=self.scene_at(math.inf),
+            events=(),
+            text=self.text + "\n# (every [[events]] known from the start)\n",
+        )
 
     def scene_at(self, travel: float) -> Scene:
         """The scene once the base has travelled ``travel`` [m]: :attr:`scene` with every
