@@ -295,8 +295,10 @@ class SlidingWindow:
 
     def check_base_line(self, tol: float = 1e-6) -> None:
         """Raise if the base would have to leave its straight line of travel."""
-        # P_0 passes over the track vertices up to travel_max; they must be collinear
-        n_vertices = int(math.floor(self.travel_max / self.L + 1e-9)) + 1
+        # P_0 passes over the track vertices up to travel_max (and runs along the
+        # segment towards the next one unless it stops on a vertex); they must be
+        # collinear
+        n_vertices = int(math.ceil(self.travel_max / self.L - 1e-9))
         pts = self.track[: n_vertices + 1]
         rel = pts - self.base0
         off = np.linalg.norm(rel - np.outer(rel @ self.heading, self.heading), axis=1)

@@ -145,3 +145,23 @@ def test_window_needs_a_platform(hrm16):
     path = NodePath(hrm16.nodes(hrm16.neutral())[-2:], hrm16.link_length)
     with pytest.raises(BadInputError, match="platform"):
         SlidingWindow(hrm16, path)
+
+
+def test_a_base_stopping_on_a_vertex_needs_no_segment_beyond(hrm18):
+    """k = N + 1 links ending at T_k (f = 1): the base stops exactly on T_1, so T_1 must
+    be on its line of travel and T_2 need not be."""
+    L, n = hrm18.link_length, hrm18.n_joints
+    start = hrm18.nodes(hrm18.neutral())[-1]
+    nodes = [start, start + [L, 0.0, 0.0]]
+    turn = np.array([np.cos(0.3), np.sin(0.3), 0.0])
+    for _ in range(n):
+        nodes.append(nodes[-1] + L * turn)
+    path = NodePath(np.array(nodes), L, 1.0)
+    window = SlidingWindow(hrm18, path)
+    assert window.travel_max == pytest.approx((n + 1) * L)
+    window.check_base_line()  # T_2 is off the line: fine, the base never leaves T_1
+    bent = np.array(nodes)
+    bent[1] += [0.0, 0.01, 0.0]  # T_1 off the line: the base would have to leave it
+    bent[2:] += [0.0, 0.01, 0.0]
+    with pytest.raises(BadInputError, match="T_1 is 0.01 m off the line"):
+        SlidingWindow(hrm18, NodePath(bent, L, 1.0)).check_base_line()

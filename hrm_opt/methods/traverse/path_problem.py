@@ -831,7 +831,7 @@ class PathOptProblem:
             for name, n in counts.items():
                 self._type_counts[name] = max(n, self._type_counts.get(name, 0))
         self.slot_overflow = False  # set when a corner has more nearby obstacles than slots
-        slots = self._slot_counts(initial)
+        slots = self._slot_counts(initial, (self.scene, *layout_scenes))
         self.layout = PathLayout(
             link_length=L,
             link_radius=self.d_w,
@@ -1051,21 +1051,25 @@ class PathOptProblem:
             self._mesh_points(x, p)
         return p
 
-    def _slot_counts(self, initial: NodePath) -> tuple:
-        """``((type name, slots), ...)``: see :attr:`PathOptOptions.slots`."""
+    def _slot_counts(self, initial: NodePath, scenes) -> tuple:
+        """``((type name, slots), ...)``: see :attr:`PathOptOptions.slots`; with
+        ``slots = 0`` the most crowded corner of the warm start in any of ``scenes``."""
         opts = self.options
         nodes = np.vstack([self.start - self.L * self.heading, initial.nodes])
         grow = self.d_w + opts.near_distance
         out = []
         for name in sorted(self._type_counts):
-            ids = self._by_type.get(name, [])
             need = int(opts.slots) if opts.slots > 0 else 1
-            for c in range(self.prefix, self.k) if opts.slots <= 0 and ids else ():
-                lo_o, hi_o = self.scene.aabb_lower[ids], self.scene.aabb_upper[ids]
-                tri = nodes[c : c + 3]
-                lo, hi = tri.min(axis=0) - grow, tri.max(axis=0) + grow
-                near = np.all((lo_o <= hi) & (hi_o >= lo), axis=1)
-                need = max(need, int(near.sum()))
+            for sc in scenes if opts.slots <= 0 else ():
+                ids = [j for j, o in enumerate(sc.obstacles) if type(o).__name__ == name]
+                if not ids:
+                    continue
+                lo_o, hi_o = sc.aabb_lower[ids], sc.aabb_upper[ids]
+                for c in range(self.prefix, self.k):
+                    tri = nodes[c : c + 3]
+                    lo, hi = tri.min(axis=0) - grow, tri.max(axis=0) + grow
+                    near = np.all((lo_o <= hi) & (hi_o >= lo), axis=1)
+                    need = max(need, int(near.sum()))
             out.append((name, slot_count(min(need, self._type_counts[name]))))
         return tuple(out)
 

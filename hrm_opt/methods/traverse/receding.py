@@ -100,8 +100,13 @@ class RecedingOptions(SqpOptions):
         Configurations in a step's commands (from ``d_B`` to ``d_B + period``). Default
         3; range [2, 1000].
     max_holds : int
-        The ``receding`` method's loop: consecutive holds after which the traverse ends
-        stopped. Default 20; range [1, 100000].
+        Consecutive holds after which the base stops for good. Default 40; range
+        [1, 100000].
+    rescue : bool
+        When the SQP cannot solve a window, IPOPT (the ``nlp`` method's solver, over the
+        same functions) goes on from its last iterate, one ``step_time_limit`` slice per
+        period while the base holds, for ``max_iterations`` IPOPT iterations in all.
+        Default True.
     time_limit : float
         Wall-clock limit of the whole ``receding`` run [s] (the first plan, every step,
         the certification). Default 30; range (0, 86400] s.
@@ -112,7 +117,8 @@ class RecedingOptions(SqpOptions):
     step_time_limit: float = option(0.05, gt=0.0, le=MAX_TIME_LIMIT, unit="s")
     window_iterations: int = option(25, ge=1, le=100000)
     command_samples: int = option(3, ge=2, le=1000)
-    max_holds: int = option(20, ge=1, le=100000)
+    max_holds: int = option(40, ge=1, le=100000)
+    rescue: bool = option(True)
 
 
 @dataclass
@@ -226,6 +232,9 @@ class Replanner:
         self._pending = None  # the last iterate of a window stopped by its time cap
         self._stale = False  # the plan does not fit the scene or window yet
         self._resume = None  # the SQP's state when its time cap stopped it
+        self._rescuing = False  # IPOPT has taken over the window from the SQP
+        self._lam = None  # IPOPT's multipliers and rows between slices
+        self._ipopt_solvers: dict = {}
         self._holds = 0
         t0 = time.perf_counter()
         self.timings: dict = {}
@@ -240,17 +249,15 @@ class Replanner:
         self.scene = problem.scene_at(0.0)
         self._events_applied = sum(1 for e in problem.events if e.at_travel <= 0.0)
         scenes = _layout_scenes(problem)
-        most = max(
-            [1]
-            + [sum(type(o) is type(p) for p in sc.obstacles) for sc in [self.scene, *scenes]
-               for o in sc.obstacles if o.analytic]
-        )  # fmt: skip
-        path_opts = dataclasses.replace(opts.path_options(), slots=most)
+        path_opts = opts.path_options()
         tb = time.perf_counter()
         self.po = po = PathOptProblem(
             problem, initial, path_opts, scene=self.scene, layout_scenes=scenes
         )
         self.solver = SqpSolver(po)
+        if opts.rescue:  # IPOPT's functions, loaded (or built) now rather than mid-traverse
+            for name in ("g", "jac_g", "hess_lag"):
+                po.form.function(name)
         self.timings["build_s"] = time.perf_counter() - tb
         self.k = po.k
         ts = time.perf_counter()
@@ -428,6 +435,8 @@ class Replanner:
                     d, f"stopped at d_B = {d:.4f} m: {name} reaches the laid-down path", name
                 ), t0)  # fmt: skip
         if changed or slid or self._stale:
+            if changed or slid:  # a new window: the SQP first again
+                self._rescuing, self._lam = False, None
             self._stale = True
             result = self._reoptimise(d, window)
             if result is not None:
@@ -448,7 +457,12 @@ class Replanner:
         return self._record(window, t0)
 
     def _reoptimise(self, d: float, window: Window) -> Window | None:
-        """Re-optimise the window in place; a hold or stop window when it fails."""
+        """Re-optimise the window in place; a hold or stop window when it fails.
+
+        The SQP first; if it cannot solve the window (iteration cap or infeasible) and
+        ``rescue`` is on, IPOPT goes on from the SQP's last iterate in the following
+        periods (one slice of ``step_time_limit`` each, warm-started from its own
+        iterate and multipliers) while the base holds."""
         po, opts = self.po, self.options
         first = max(self.committed, po.prefix) + 1
         last = self.k if opts.horizon <= 0 else min(self.k, self.committed + opts.horizon)
@@ -457,6 +471,10 @@ class Replanner:
             return None
         x0 = self.x if self._pending is None else self._pending
         po.set_window(x0, free, free_fraction=last == self.k)
+        window.free_nodes, window.replanned = free, True
+        span = f"T_{free[0]}..T_{free[-1]}"
+        if self._rescuing:
+            return self._ipopt_slice(d, window, x0, span)
         wopts = dataclasses.replace(opts, max_iterations=opts.window_iterations)
         ts = time.perf_counter()
         timed_out = False
@@ -468,26 +486,100 @@ class Replanner:
             # go on from here next period, with the solver's penalty and trust radius
             self._pending, self._resume = self.solver.last_x, self.solver.last_state
         window.solve_time_s = time.perf_counter() - ts
-        window.free_nodes, window.replanned = free, True
         if timed_out:
             return self._hold(d, window, f"window not solved within {opts.step_time_limit * 1e3:.0f} ms")
         x, p = out["x"], out["p"]
         window.iterations = int(out["iterations"])
         viol = po.violations(x, p, po.row_mask)
         if viol.max(initial=0.0) <= _FEASIBLE:
-            self.x, self._pending, self._stale, self._resume = x, None, False, None
-            self.path = po.path_from_x(x)
-            window.path = self.path
-            window.message = f"window T_{free[0]}..T_{free[-1]} re-optimised: {out['message']}"
-            return None
-        if out.get("converged") is False and "infeasible" not in out["message"]:
+            return self._accept(window, x, f"window {span} re-optimised: {out['message']}")
+        capped = out.get("converged") is False and "infeasible" not in out["message"]
+        if opts.rescue:
+            self._pending, self._resume, self._rescuing, self._lam = x, None, True, None
+            self._rescue_iterations = 0
+            return self._hold(d, window, f"SQP: {out['message']} on window {span}; IPOPT goes on")
+        if capped:
             self._pending = x  # iteration cap: go on from here next period
             self._resume = self.solver.last_state
             return self._hold(d, window, f"window not solved in {out['iterations']} iterations")
         name = self._blocking(x, p)
         return self._stop(
-            d, f"stopped at d_B = {d:.4f} m: no feasible window T_{free[0]}..T_{free[-1]} "
+            d, f"stopped at d_B = {d:.4f} m: no feasible window {span} "
                f"({out['message']}); binding: {po.binding(x, p, po.row_mask)}", name,
+        )  # fmt: skip
+
+    def _accept(self, window: Window, x, message: str) -> None:
+        self.x, self._pending, self._stale, self._resume = x, None, False, None
+        self._rescuing, self._lam = False, None
+        self.path = self.po.path_from_x(x)
+        window.path, window.message = self.path, message
+        return None
+
+    def _ipopt(self, warm: bool):
+        """IPOPT over the path problem's functions (those of ``nlp``), made once per
+        path problem: a call stops at ``step_time_limit`` with its current iterate."""
+        po = self.po
+        if self._ipopt_solvers.get("po") is not po:
+            self._ipopt_solvers = {"po": po}
+        key = "warm" if warm else "cold"
+        solver = self._ipopt_solvers.get(key)
+        if solver is None:
+            ipopt = {
+                "print_level": 0,
+                "sb": "yes",
+                "max_iter": int(self.options.max_iterations),
+                "tol": 1e-6,
+                "constr_viol_tol": 1e-6,
+                "mu_strategy": "adaptive",
+                "max_wall_time": float(self.options.step_time_limit),
+            }
+            if warm:
+                ipopt.update(warm_start_init_point="yes", mu_init=1e-4,
+                             warm_start_bound_push=1e-6, warm_start_mult_bound_push=1e-6)  # fmt: skip
+            solver = self._ipopt_solvers[key] = po.form.nlp_solver(ipopt, {})
+        return solver
+
+    def _ipopt_slice(self, d: float, window: Window, x0, span: str) -> Window | None:
+        """One slice of the IPOPT rescue of a window (see :meth:`_reoptimise`)."""
+        po = self.po
+        ts = time.perf_counter()
+        p = po.parameters(x0, self.reference)
+        active = po.active_rows(x0)
+        if self._lam is not None and len(self._lam[2]) == len(active):
+            active |= self._lam[2]
+        lbg, ubg = po.bounds(active)
+        args = {"x0": x0, "p": p, "lbx": po.lbx, "ubx": po.ubx, "lbg": lbg, "ubg": ubg}
+        warm = self._lam is not None
+        if warm:
+            args.update(lam_g0=self._lam[0], lam_x0=self._lam[1])
+        solver = self._ipopt(warm)
+        sol = solver(**args)
+        st = solver.stats()
+        status = str(st.get("return_status", "unknown"))
+        x = np.asarray(sol["x"]).reshape(-1)
+        window.iterations = int(st.get("iter_count", 0))
+        window.solve_time_s = time.perf_counter() - ts
+        if not np.all(np.isfinite(x)):
+            x = x0
+        p = po.parameters(x, self.reference)
+        active |= po.active_rows(x)
+        self._lam = (np.asarray(sol["lam_g"]).reshape(-1), np.asarray(sol["lam_x"]).reshape(-1),
+                     active)  # fmt: skip
+        self._pending = x
+        self._rescue_iterations += window.iterations
+        viol = po.violations(x, p, po.row_mask)
+        if viol.max(initial=0.0) <= _FEASIBLE and st.get("success", False):
+            return self._accept(window, x, f"window {span} re-optimised by IPOPT: {status}")
+        more = self._rescue_iterations < self.options.max_iterations
+        if more and (status == "Maximum_WallTime_Exceeded" or st.get("success", False)):
+            # not there yet (or solved before the refreshed rows): the next slice goes on
+            return self._hold(d, window, f"IPOPT: {status} on window {span}")
+        if status == "Maximum_WallTime_Exceeded" or not more:
+            status = f"{self._rescue_iterations} iterations, {status}"
+        name = self._blocking(x, p)
+        return self._stop(
+            d, f"stopped at d_B = {d:.4f} m: no feasible window {span} (SQP, then IPOPT: "
+               f"{status}); binding: {po.binding(x, p, po.row_mask)}", name,
         )  # fmt: skip
 
     def _hold(self, d: float, window: Window, message: str) -> Window:
