@@ -193,3 +193,18 @@ def test_sqp_keeps_fixed_variables_exactly(cylinders):
     assert np.array_equal(out["x"][fixed], x[fixed])
     assert np.abs(out["x"][~fixed] - x[~fixed]).max() > 0  # the window did move
     po.set_window(None, None, False)
+
+
+@pytest.mark.slow
+def test_ipopt_rescues_a_window_the_sqp_cannot_solve():
+    """events member 10: debris appears before the second gap at d_B = 0.42 m; the SQP
+    alone stalls 1 mm short of feasible (the base would stop), IPOPT from its iterate
+    finds the window, and the traverse is certified against the true scene."""
+    from hrm_opt import family_problems
+
+    problem = family_problems("events?n=1&gap=1.3..1.6&seed=10")[0]
+    alone = solve(problem, "receding", options={**UNCAPPED, "rescue": False, "max_holds": 4})
+    assert alone.status == Status.INFEASIBLE and "debris" in alone.message
+    r = solve(problem, "receding", options=UNCAPPED)
+    assert r.success, r.message
+    assert r.certificate["passed"] and r.min_clearance_m >= 0

@@ -186,7 +186,7 @@ EXPECTED = {
     "moved_post/pipeline": (I, None, "inside the pipeline (radius 73.3 mm)"),
     "moved_post/sqp": (C, -0.02007784162549432, "link_8_0 vs obstacle 'post_b0'"),
     # re-optimised when post_b0 is found where it is: certified against the true scene
-    "moved_post/receding": (S, 0.008532586253828403, "9 windows re-optimised"),
+    "moved_post/receding": (S, 0.008532647871020295, "9 windows re-optimised"),
     # the posts as a sensed point cloud (issue 17); nlp within a trust region per outer
     # iteration (a cloud's rows hold only its critical points near the path)
     "paper_cylinders_scan/geometric": (S, 0.013133570795693146, "Algorithm 1: 6 node update(s)"),

@@ -154,3 +154,29 @@ def test_rows_members_parse_as_reach_problems():
     assert np.array_equal(problem.task.start, np.zeros(16))
     assert not any(problem.task.infeasible)
     assert len(problem.scene.obstacles) == len(member.posts)
+
+
+def test_events_members_change_their_scene_before_the_second_row():
+    from hrm_opt.problem.families import events_toml, family_problems, family_texts
+
+    texts = family_texts("events?n=12&gap=1.3..1.6&seed=0")
+    assert texts == family_texts("events?n=12&gap=1.3..1.6&seed=0")  # reproducible
+    assert texts[:3] == family_texts("events?n=3&gap=1.3..1.6&seed=0")  # independent of n
+    kinds = set()
+    for p in family_problems("events?n=12&gap=1.3..1.6&seed=0"):
+        (e,) = p.events
+        assert 0.25 <= e.at_travel <= 0.50
+        kinds.add(e.action)
+        before, after = p.scene_at(e.at_travel - 1e-9), p.scene_at(e.at_travel)
+        names = {o.name for o in after.obstacles} - {o.name for o in before.obstacles}
+        if e.action == "add":
+            assert names == {"debris"}
+        else:  # a post beside the second row's gap, moved
+            assert e.name in ("post_1_m0", "post_1_p0") and not names
+            old = before.obstacles[before.index(e.name)]
+            new = after.obstacles[after.index(e.name)]
+            assert 0.015 <= np.linalg.norm(new.position - old.position) <= 0.06 + 1e-9
+        assert p.known_from_start().scene.obstacles == after.obstacles
+        assert not p.known_from_start().events
+    assert kinds == {"add", "move"}
+    assert "events_s3_g" in events_toml(3, 1.4)
