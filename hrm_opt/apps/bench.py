@@ -51,6 +51,17 @@ Sections
     our ``qp`` on the position-only Table III targets at 60 deg (``pink``); a peer that
     is not installed is reported as such (``pip install 'hrm-opt[bench]'``,
     :mod:`hrm_opt.apps.peers`). Not in the default run (slow); ``--only reach``.
+``receding``
+    Receding-horizon re-optimisation (issue 17): the windows re-optimised over a
+    ``paper_cylinders`` traverse, warm (median target 20 ms, p99 target 50 ms), whole
+    steps, and the re-optimisation over a traverse against one full ``nlp`` solve
+    measured alternately in the same run (target 3x); ``moved_post`` and 20 generated
+    ``events`` problems: how many the receding method certifies against the true scene,
+    of those for which ``nlp`` with the final scene known from the start finds a certified
+    path, and how many one-shot ``sqp`` plans made on the first scene collide; the
+    point-cloud problems: each method's clearance certified against the cloud and measured
+    against the true posts or blades, against the requested margin minus the cloud's gap
+    (the documented bound). Not in the default run (minutes); ``--only receding``.
 """
 
 from __future__ import annotations
@@ -68,11 +79,11 @@ __all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS", "DEFAUL
 
 SECTIONS = (
     "kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii", "cache",
-    "batch", "reach",
+    "batch", "reach", "receding",
 )  # fmt: skip
 
-#: sections of a run without ``--only`` (``reach`` takes minutes, its peers longer)
-DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != "reach")
+#: sections of a run without ``--only`` (``reach`` and ``receding`` take minutes)
+DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s not in ("reach", "receding"))
 
 #: the generated reach problems of the ``reach`` section (quick: one member, 10 targets)
 REACH_FAMILY = "rows?n=5&rows=2..4&gap=1.2..1.6&targets=50&seed=0"
@@ -580,6 +591,119 @@ def bench_reach(repeats: int, peers: tuple = ()) -> list[Measurement]:
     return out
 
 
+#: the generated event problems of the ``receding`` section (quick: three members)
+EVENTS_FAMILY = "events?n=20&gap=1.3..1.6&seed=0"
+EVENTS_FAMILY_QUICK = "events?n=3&gap=1.3..1.6&seed=5"
+
+
+def _traverse(rp) -> list:
+    """Step a replanner to the end of its traverse; its windows."""
+    d, windows = 0.0, []
+    for _ in range(100_000):
+        w = rp.step(d)
+        windows.append(w)
+        if w.status in ("stop", "done"):
+            break
+        d = float(w.travels[-1])
+    return windows
+
+
+def bench_receding(repeats: int) -> list[Measurement]:
+    """Receding-horizon re-optimisation (issue 17), side by side with ``nlp``."""
+    from hrm_opt.certify.certifier import certify_trajectory
+    from hrm_opt.constants import CLEARANCE_MARGIN
+    from hrm_opt.geometry.pointcloud import cloud_gap
+    from hrm_opt.methods.solve import solve
+    from hrm_opt.methods.traverse.nlp import NlpOptions, solve_nlp
+    from hrm_opt.methods.traverse.receding import Replanner
+    from hrm_opt.problem.families import family_problems
+    from hrm_opt.problem.problem import load_problem
+
+    quick = repeats < 5
+    out = []
+    cyl = load_problem("paper_cylinders")
+    # one full nlp solve and the receding traverses, alternating, warm (built once)
+    solve_nlp(cyl, NlpOptions(), 0)
+    _traverse(Replanner(cyl))
+    nlp_s, reopt, steps, totals, iters = [], [], [], [], []
+    for _ in range(repeats):
+        nlp_s.append(solve_nlp(cyl, NlpOptions(), 0).timings["solve_s"])
+        rp = Replanner(cyl)
+        windows = _traverse(rp)
+        solves = [w.solve_time_s for w in windows if w.replanned]
+        reopt += solves
+        totals.append(sum(solves))
+        steps += [w.step_time_s for w in windows]
+        iters += [w.iterations for w in windows if w.replanned]
+    p99 = float(np.percentile(reopt, 99) * 1e3)
+    out.append(_stats("receding", "window re-optimisation on paper_cylinders (warm)", reopt,
+                      20.0, p99_ms=p99, p99_target_ms=50.0, p99_met=p99 <= 50.0,
+                      windows=len(reopt), iterations_median=float(np.median(iters))))  # fmt: skip
+    out.append(_stats("receding", "whole step on paper_cylinders (re-optimisation, commands, "
+                      "their certification)", steps, None,
+                      p99_ms=float(np.percentile(steps, 99) * 1e3), steps=len(steps)))  # fmt: skip
+    nlp_ms = float(np.median(nlp_s) * 1e3)
+    out.append(_stats("receding", "re-optimisation over a traverse (target 3x one nlp solve)",
+                      totals, 3.0 * nlp_ms, nlp_solve_ms=nlp_ms,
+                      ratio=float(np.median(totals) * 1e3 / nlp_ms)))  # fmt: skip
+    # scene events: the receding method against the true scene, the one-shot plan, and
+    # nlp with the final scene known from the start (does a certified path exist?)
+    problems = [load_problem("moved_post"), *family_problems(
+        EVENTS_FAMILY_QUICK if quick else EVENTS_FAMILY)]  # fmt: skip
+    walls, solvable, certified, collide, missed, stopped_ok = [], 0, 0, 0, [], 0
+    for p in problems:
+        full = solve(p.known_from_start(), "nlp")
+        one_shot = solve(p, "sqp")
+        t0 = time.perf_counter()
+        rec = solve(p, "receding")
+        walls.append(time.perf_counter() - t0)
+        collide += one_shot.status.value == "collision"
+        certified += rec.success
+        if full.success:
+            solvable += 1
+            if not rec.success:
+                missed.append(p.name)
+        elif not rec.success and rec.status.value == "infeasible":
+            stopped_ok += 1  # a safe stop where no certified path exists
+    out.append(_stats("receding", f"receding on moved_post + {len(problems) - 1} events problems "
+                      "(whole run)", walls, None,
+                      final_scene_solvable=f"{solvable}/{len(problems)}",
+                      receding_certified=f"{certified}/{len(problems)}",
+                      certified_where_solvable=f"{solvable - len(missed)}/{solvable}",
+                      missed=",".join(missed) or "none",
+                      safe_stops_where_unsolvable=f"{stopped_ok}/{len(problems) - solvable}",
+                      one_shot_collisions=f"{collide}/{len(problems)}"))  # fmt: skip
+    # point clouds: certified against the cloud, measured against the true posts/blades
+    for sensed_name, truth_name in (("paper_cylinders_scan", "paper_cylinders"),
+                                    ("blade_row_pointcloud", "blade_row")):  # fmt: skip
+        sensed, truth = load_problem(sensed_name), load_problem(truth_name)
+        for method in ("geometric", "nlp", "sqp", "receding") if not quick else ("receding",):
+            t0 = time.perf_counter()
+            r = solve(sensed, method)
+            wall = time.perf_counter() - t0
+            if r.q is None:
+                out.append(_nan_row("receding", f"{method} on {sensed_name}", status=r.status.value))
+                continue
+            true_clear = certify_trajectory(truth, r.d, r.q).min_clearance_m
+            clouds = [o for o in sensed.scene.obstacles if not o.analytic and o.surface.points_only]
+            gap = max(float(getattr(o, "gap", math.nan)) for o in clouds)
+            if not math.isfinite(gap):  # a cloud read from a file: against the truth
+                pts = np.vstack([o.surface_points(0.002) for o in truth.scene.obstacles
+                                 if hasattr(o, "surface_points")])  # fmt: skip
+                lo, hi = np.vstack([o.world_points for o in clouds]).min(0), np.vstack(
+                    [o.world_points for o in clouds]).max(0)  # fmt: skip
+                pts = pts[np.all((pts >= lo - 0.01) & (pts <= hi + 0.01), axis=1)]
+                gap = cloud_gap(np.vstack([o.world_points for o in clouds]), pts)
+            bound = CLEARANCE_MARGIN - gap
+            out.append(_stats("receding", f"{method} on {sensed_name} vs the true {truth_name}",
+                              [wall], None, status=r.status.value,
+                              cloud_clearance_mm=1e3 * r.min_clearance_m,
+                              true_clearance_mm=1e3 * true_clear, gap_mm=1e3 * gap,
+                              margin_minus_gap_mm=1e3 * bound,
+                              bound_met=bool(true_clear >= bound)))  # fmt: skip
+    return out
+
+
 _RUNNERS = {
     "kinematics": bench_kinematics,
     "envelope": bench_envelope,
@@ -591,6 +715,7 @@ _RUNNERS = {
     "cache": bench_cache,
     "batch": bench_batch,
     "reach": bench_reach,
+    "receding": bench_receding,
 }
 
 

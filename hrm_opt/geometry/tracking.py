@@ -228,8 +228,10 @@ class SlidingWindow:
     def travel_max(self) -> float:
         """Base travel [m] at which the tip reaches the path's end (``T_k`` or the goal).
 
-        The tip's fraction along its last link is not the base's, so this is found by
-        bisection on the last window (the tip's progress is monotone in ``d_B``).
+        The tip's fraction along its last link is not the base's, so this is found by a
+        search on the last window (the tip's progress is monotone in ``d_B``): each round
+        evaluates 64 travels at once and keeps the bracket around the crossing, to
+        ``L_D / 64**6`` (below 1e-11 L_D).
         """
         if self.path.k == 0:
             return 0.0
@@ -239,14 +241,12 @@ class SlidingWindow:
             a = self.track[-2]
             e = self._seg[-1]
             lo, hi = (self.path.k - 1) * self.L, self.path.k * self.L
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                f = float((self.nodes_at([mid])[0, -1] - a) @ e) / (self.L * self.L)
-                if f < self.path.goal_fraction:
-                    lo = mid
-                else:
-                    hi = mid
-            self._travel_max = 0.5 * (lo + hi)
+            for _ in range(6):
+                d = np.linspace(lo, hi, 65)
+                f = (self.nodes_at(d)[:, -1] - a) @ e / (self.L * self.L)
+                i = int(np.searchsorted(f, self.path.goal_fraction))  # first f >= goal
+                lo, hi = d[max(i - 1, 0)], d[min(i, 64)]
+            self._travel_max = float(0.5 * (lo + hi))
         return self._travel_max
 
     @property

@@ -140,15 +140,20 @@ def test_a_blocked_passage_stops_the_base_with_the_obstacle_named(tmp_path):
         assert truth.check(w.commands, at=w.travels).passed
 
 
-def test_a_time_cap_holds_the_base_then_stops(cylinders):
-    rp = Replanner(cylinders, {"step_time_limit": 1e-9, "max_holds": 3})
-    w = rp.step(0.0)
-    assert w.status == "hold" and "not solved within" in w.message
-    assert w.travels.tolist() == [0.0] and w.commands.shape[0] == 1
-    np.testing.assert_allclose(w.commands[0], cylinders.robot.neutral(), atol=1e-9)
-    assert rp.step(0.0).status == "hold"
-    w3 = rp.step(0.0)
+def test_a_time_cap_keeps_a_clear_plan_and_holds_the_base_when_the_plan_is_not(moved_post):
+    rp = Replanner(moved_post, {"step_time_limit": 1e-9, "max_holds": 3})
+    w = rp.step(0.0)  # no re-optimisation finishes, but the plan clears the scene: it stands
+    assert w.status == "advance" and "the plan stands" in w.message and len(w.travels) > 1
+    d = float(w.travels[-1])
+    while d < 0.40 - 1e-9:  # up to the event
+        d = float(rp.step(d).travels[-1])
+    held = rp.step(0.40)  # post_b0 moved onto the plan: the base holds where it is
+    assert held.status == "hold" and "not solved within" in held.message
+    assert held.travels.tolist() == [0.40] and held.commands.shape[0] == 1
+    assert rp.step(0.40).status == "hold"
+    w3 = rp.step(0.40)
     assert w3.status == "stop" and "3 periods in a row" in w3.message
+    assert w3.blocking == "post_b0"
 
 
 def test_bad_input_is_rejected(cylinders):

@@ -157,14 +157,14 @@ EXPECTED = {
     "blade_row/nlp": (S, 0.029185765715235998, "IPOPT: Solve_Succeeded"),
     "blade_row/pipeline": (S, 0.028102496759066647, "pipeline of radius 62.5 mm is clear"),
     "blade_row/sqp": (S, 0.029185099836033457, "SQP: converged"),
-    "blade_row/receding": (S, 0.029185099836033457, "3 windows re-optimised"),
+    "blade_row/receding": (S, 0.029185099835814604, "38 windows re-optimised"),
     # the blades as point clouds seen from the entry side (issue 17): the known hub binds
     "blade_row_pointcloud/geometric": (S, 0.028102496759066647, "Algorithm 1: 0 node update(s)"),
     "blade_row_pointcloud/inflation": (S, 0.028102496759066647, "planned among obstacles inflated"),
     "blade_row_pointcloud/nlp": (S, 0.029185114469502893, "IPOPT: Solve_Succeeded"),
     "blade_row_pointcloud/pipeline": (S, 0.028102496759066647, "radius 62.5 mm is clear"),
     "blade_row_pointcloud/sqp": (S, 0.02918507164376287, "SQP: converged"),
-    "blade_row_pointcloud/receding": (S, 0.029185119738339926, "3 windows re-optimised"),
+    "blade_row_pointcloud/receding": (S, 0.029185119738034573, "38 windows re-optimised"),
     "blade_scan_surround/heuristic": (F, 0.01312510056949058, "2 of 25 point(s) not reached"),
     "blade_scan_surround/nlp": (S, 0.012529703470962189, "25 scan points, certified"),
     "blade_scan_surround/qp": (S, 0.012034542416219637, "25 scan points, certified"),
@@ -176,7 +176,7 @@ EXPECTED = {
     "paper_cylinders/nlp": (S, 0.007483233918763066, "IPOPT: Solve_Succeeded"),
     "paper_cylinders/pipeline": (I, None, "obstacles stay inside the pipeline (radius 73.3 mm)"),
     "paper_cylinders/sqp": (S, 0.00863764122664487, "SQP: converged"),
-    "paper_cylinders/receding": (S, 0.00863764122664487, "8 windows re-optimised"),
+    "paper_cylinders/receding": (S, 0.008637641226642933, "102 windows re-optimised"),
     # post_b0 30 mm off, revealed at d_B = 0.40 m (issue 17): every plan made once on the
     # nominal scene collides with the post where it really is (each with full knowledge
     # of it is certified: 8.3, 7.5, 8.6 mm)
@@ -186,7 +186,7 @@ EXPECTED = {
     "moved_post/pipeline": (I, None, "inside the pipeline (radius 73.3 mm)"),
     "moved_post/sqp": (C, -0.02007784162549432, "link_8_0 vs obstacle 'post_b0'"),
     # re-optimised when post_b0 is found where it is: certified against the true scene
-    "moved_post/receding": (S, 0.008532647871020295, "9 windows re-optimised"),
+    "moved_post/receding": (S, 0.008532608901499247, "102 windows re-optimised"),
     # the posts as a sensed point cloud (issue 17); nlp within a trust region per outer
     # iteration (a cloud's rows hold only its critical points near the path)
     "paper_cylinders_scan/geometric": (S, 0.013133570795693146, "Algorithm 1: 6 node update(s)"),
@@ -194,13 +194,13 @@ EXPECTED = {
     "paper_cylinders_scan/nlp": (S, 0.013289508991625296, "IPOPT: Solve_Succeeded"),
     "paper_cylinders_scan/pipeline": (I, None, "inside the pipeline (radius 74.9 mm)"),
     "paper_cylinders_scan/sqp": (S, 0.007531215247141824, "SQP: iteration limit"),
-    "paper_cylinders_scan/receding": (S, 0.007544784693618686, "8 windows re-optimised"),
+    "paper_cylinders_scan/receding": (S, 0.00753121604762669, "8 windows re-optimised"),
     "paper_sine/geometric": (S, INF, "Algorithm 1: 0 node update(s)"),
     "paper_sine/inflation": (S, INF, "planned among obstacles inflated by 50.0 mm"),
     "paper_sine/nlp": (S, INF, "IPOPT: Solve_Succeeded"),
     "paper_sine/pipeline": (S, INF, "pipeline of radius 62.4 mm is clear"),
     "paper_sine/sqp": (S, INF, "SQP: converged"),
-    "paper_sine/receding": (S, INF, "7 windows re-optimised"),
+    "paper_sine/receding": (S, INF, "89 windows re-optimised"),
     "reach_rows/auto": (S, 0.0061797174379204555, "reached 50 / 50 targets (margin 5.0 mm kept)"),
     "reach_rows/heuristic": (F, 0.00985358416357952, "reached 26 / 50 targets (margin 5.0 mm"),
     "reach_rows/nlp": (S, 0.005692765920993848, "reached 50 / 50 targets (margin 5.0 mm kept)"),
@@ -210,13 +210,13 @@ EXPECTED = {
     "s_slot/nlp": (S, 0.0074448723752317154, "IPOPT: Solve_Succeeded"),
     "s_slot/pipeline": (I, None, "the pipeline of radius 64.7 mm closes every passage"),
     "s_slot/sqp": (S, 0.008625106384591776, "SQP: converged"),
-    "s_slot/receding": (S, 0.008624266459760006, "8 windows re-optimised"),
+    "s_slot/receding": (S, 0.008624266459760006, "102 windows re-optimised"),
     "zigzag_plates/geometric": (S, 0.007089947946771356, "Algorithm 1: 1 node update(s)"),
     "zigzag_plates/inflation": (C, -0.0005318745284256735, "link_8_0 vs obstacle 'plate_b_ym'"),
     "zigzag_plates/nlp": (S, 0.007409192975442999, "IPOPT: Solve_Succeeded"),
     "zigzag_plates/pipeline": (S, 0.001943463374026557, "pipeline of radius 53.6 mm is clear"),
     "zigzag_plates/sqp": (S, 0.008542249636226632, "SQP: converged"),
-    "zigzag_plates/receding": (S, 0.008542249636226632, "8 windows re-optimised"),
+    "zigzag_plates/receding": (S, 0.008542249636226292, "102 windows re-optimised"),
 }  # fmt: skip
 
 #: Certified clearances must repeat to this [m] (the runs are deterministic; the margin

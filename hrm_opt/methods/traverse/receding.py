@@ -18,9 +18,10 @@ laid-down one (all the remaining nodes with ``horizon = 0``), and the goal fract
 ``T_k`` is among them; the nodes beyond the horizon keep their last values
 (:meth:`~hrm_opt.methods.traverse.path_problem.PathOptProblem.set_window` fixes them
 through the variable bounds and switches off the rows that touch no free variable, so
-the QPs are only as large as the window). The window is re-optimised, warm-started from
-the previous solution, when the horizon slides (a node is laid down) or the scene
-changes; between those steps the plan stands and the step only issues commands.
+the QPs are only as large as the window). The window is re-optimised at every control
+period, warm-started from the plan (a converged window takes one SQP iteration); with
+``every_period=False`` only when the horizon slides (a node is laid down), the scene
+changes or the last re-optimisation is unfinished.
 
 **The scene.** The obstacles known at a step are the problem's scene with its
 ``[[events]]`` up to ``d_B`` applied (:meth:`~hrm_opt.problem.problem.Problem.scene_at`),
@@ -35,8 +36,10 @@ problem's events lead to, so a scene change only changes parameters.
   binding row's obstacle;
 * the commanded configurations of the next period are checked by the independent
   certifier (:class:`~hrm_opt.certify.certifier.Certifier`) against the scene known now;
-* a window that is not solved within ``step_time_limit`` holds the base for the period
-  (command: stay), and the next step continues from the last iterate.
+* a re-optimisation that does not finish within ``step_time_limit`` leaves the plan in
+  force if it clears the scene known now; if it does not (the scene changed), the base
+  holds for the period (command: stay) and the next step continues from the last
+  iterate (the SQP's, then IPOPT's: ``rescue``); ``max_holds`` holds in a row stop it.
 
 The ``receding`` method runs this loop over a whole traverse, period by period, and
 returns the laid-down path; like every method it is then certified, against the scene
@@ -107,6 +110,12 @@ class RecedingOptions(SqpOptions):
         same functions) goes on from its last iterate, one ``step_time_limit`` slice per
         period while the base holds, for ``max_iterations`` IPOPT iterations in all.
         Default True.
+    every_period : bool
+        Re-optimise the window at every period, warm-started from the plan (a converged
+        window takes one SQP iteration); a re-optimisation that does not finish leaves a
+        plan that clears the scene known now in force. False: only when the scene
+        changes, the window slides, or the last re-optimisation is unfinished. Default
+        True.
     time_limit : float
         Wall-clock limit of the whole ``receding`` run [s] (the first plan, every step,
         the certification). Default 30; range (0, 86400] s.
@@ -119,6 +128,7 @@ class RecedingOptions(SqpOptions):
     command_samples: int = option(3, ge=2, le=1000)
     max_holds: int = option(40, ge=1, le=100000)
     rescue: bool = option(True)
+    every_period: bool = option(True)
 
 
 @dataclass
@@ -233,6 +243,7 @@ class Replanner:
         self._stale = False  # the plan does not fit the scene or window yet
         self._resume = None  # the SQP's state when its time cap stopped it
         self._rescuing = False  # IPOPT has taken over the window from the SQP
+        self._feasible: bool | None = True  # the plan clears the scene (None: not known)
         self._lam = None  # IPOPT's multipliers and rows between slices
         self._ipopt_solvers: dict = {}
         self._holds = 0
@@ -434,10 +445,11 @@ class Replanner:
                 return self._record(self._stop(
                     d, f"stopped at d_B = {d:.4f} m: {name} reaches the laid-down path", name
                 ), t0)  # fmt: skip
-        if changed or slid or self._stale:
+        if changed:
+            self._feasible = None  # the plan may not clear the new scene: checked below
+        if changed or slid or self._stale or opts.every_period:
             if changed or slid:  # a new window: the SQP first again
                 self._rescuing, self._lam = False, None
-            self._stale = True
             result = self._reoptimise(d, window)
             if result is not None:
                 return self._record(result, t0)
@@ -473,6 +485,11 @@ class Replanner:
         po.set_window(x0, free, free_fraction=last == self.k)
         window.free_nodes, window.replanned = free, True
         span = f"T_{free[0]}..T_{free[-1]}"
+        if self._feasible is None:  # after a scene change: does the plan still clear it?
+            p = po.parameters(self.x, self.reference)
+            self._feasible = bool(po.violations(self.x, p, po.row_mask).max(initial=0.0)
+                                  <= _FEASIBLE)  # fmt: skip
+            self._stale = not self._feasible
         if self._rescuing:
             return self._ipopt_slice(d, window, x0, span)
         wopts = dataclasses.replace(opts, max_iterations=opts.window_iterations)
@@ -486,14 +503,18 @@ class Replanner:
             # go on from here next period, with the solver's penalty and trust radius
             self._pending, self._resume = self.solver.last_x, self.solver.last_state
         window.solve_time_s = time.perf_counter() - ts
+        if timed_out and self._feasible:
+            return self._keep(window, f"window {span} not re-optimised within "
+                                      f"{opts.step_time_limit * 1e3:.0f} ms")  # fmt: skip
         if timed_out:
             return self._hold(d, window, f"window not solved within {opts.step_time_limit * 1e3:.0f} ms")
         x, p = out["x"], out["p"]
         window.iterations = int(out["iterations"])
-        viol = po.violations(x, p, po.row_mask)
-        if viol.max(initial=0.0) <= _FEASIBLE:
+        if self._violation(x, p, out["active"]) <= _FEASIBLE:
             return self._accept(window, x, f"window {span} re-optimised: {out['message']}")
         capped = out.get("converged") is False and "infeasible" not in out["message"]
+        if self._feasible:
+            return self._keep(window, f"SQP: {out['message']} on window {span}")
         if opts.rescue:
             self._pending, self._resume, self._rescuing, self._lam = x, None, True, None
             self._rescue_iterations = 0
@@ -508,10 +529,25 @@ class Replanner:
                f"({out['message']}); binding: {po.binding(x, p, po.row_mask)}", name,
         )  # fmt: skip
 
+    def _violation(self, x, p, active) -> float:
+        """Largest violation of the window's rows at ``x`` (the SQP's own rows: base rows
+        scaled to metres, and every clearance piece of the rows in force)."""
+        rows = self.solver._rows(x, p, active)
+        return max(float(np.abs(rows.ge).max(initial=0.0)),
+                   float((-rows.gi).max(initial=0.0)))  # fmt: skip
+
+    def _keep(self, window: Window, message: str) -> None:
+        """The re-optimisation did not finish but the plan clears the scene known now:
+        it stands (the base goes on), and the next period starts from it again."""
+        self._pending, self._resume, self._stale = None, None, False
+        window.message = f"{message}; the plan stands (it clears the scene known now)"
+        return None
+
     def _accept(self, window: Window, x, message: str) -> None:
+        if self.path is None or not np.array_equal(x, self.x):  # else: the same plan
+            self.path = self.po.path_from_x(x)
         self.x, self._pending, self._stale, self._resume = x, None, False, None
-        self._rescuing, self._lam = False, None
-        self.path = self.po.path_from_x(x)
+        self._rescuing, self._lam, self._feasible = False, None, True
         window.path, window.message = self.path, message
         return None
 
@@ -584,6 +620,7 @@ class Replanner:
 
     def _hold(self, d: float, window: Window, message: str) -> Window:
         self._holds += 1
+        self._stale = True  # the next period goes on with the window
         ds, qs = self._commands(d, self.path, hold=True)
         window.status, window.message = "hold", message
         window.travels, window.commands = ds, qs
