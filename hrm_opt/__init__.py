@@ -64,6 +64,8 @@ _API = {
     "available_methods": "hrm_opt.methods.registry",
     "register_method": "hrm_opt.methods.registry",
     "solve": "hrm_opt.methods.solve",
+    "Replanner": "hrm_opt.methods.traverse.receding",
+    "SceneEvent": "hrm_opt.problem.problem",
     "time_parametrize": "hrm_opt.timing.parametrize",
     "compare": "hrm_opt.apps.compare",
     "summarize": "hrm_opt.apps.compare",

@@ -186,10 +186,22 @@ def _cmd_solve(args) -> int:
     elif result.nodes is not None:
         print(f"path length  {_mm(result.path_length_m)}  ({len(result.nodes) - 1} links)")
     events = getattr(problem, "events", ())
-    if events:  # planned on the scene known at the start, certified against the true one
+    replanned = "replans" in result.stats  # the receding method re-plans as they come
+    if events:  # certified against the scene valid at each base travel
         told = "; ".join(f"{e.action} {e.name} at d_B = {e.at_travel:.3f} m" for e in events)
-        print(f"scene events {told}  (planned on the scene at the start; certified against "
-              "the scene valid at each base travel)")  # fmt: skip
+        how = "re-planned as they came" if replanned else "planned on the scene at the start"
+        print(f"scene events {told}  ({how}; certified against the scene valid at each base "
+              "travel)")  # fmt: skip
+    if replanned:
+        st = result.stats
+        line = (f"windows      {st['replans']} of {st['steps']} steps re-optimised, "
+                f"{1e3 * st['reoptimisation_total_s']:.0f} ms in all")  # fmt: skip
+        if st.get("reoptimisation_median_s") is not None:
+            line += (f"; per window median {1e3 * st['reoptimisation_median_s']:.1f} ms, "
+                     f"p99 {1e3 * st['reoptimisation_p99_s']:.1f} ms")  # fmt: skip
+        print(line + f"; {st['holds']} holds")
+        if st.get("blocking"):
+            print(f"stopped      at d_B = {st['stopped_at_m']:.3f} m, blocked by {st['blocking']}")
     if cert and problem.task.kind != "reach":
         where = ""
         if cert.get("clearance_link"):

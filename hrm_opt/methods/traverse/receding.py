@@ -106,10 +106,13 @@ class RecedingOptions(SqpOptions):
         Consecutive holds after which the base stops for good. Default 40; range
         [1, 100000].
     rescue : bool
-        When the SQP cannot solve a window, IPOPT (the ``nlp`` method's solver, over the
-        same functions) goes on from its last iterate, one ``step_time_limit`` slice per
-        period while the base holds, for ``max_iterations`` IPOPT iterations in all.
-        Default True.
+        When the SQP cannot solve a window (``window_iterations`` spent without a
+        feasible point), IPOPT (the ``nlp`` method's solver, over the same functions) goes
+        on from its last iterate, one ``rescue_time_limit`` slice per period while the
+        base holds, for ``max_iterations`` IPOPT iterations in all. Default True.
+    rescue_time_limit : float
+        Time cap of one IPOPT slice of a rescue [s]: while the base holds, a step takes up
+        to this long. Default 0.25; range (0, 86400] s.
     every_period : bool
         Re-optimise the window at every period, warm-started from the plan (a converged
         window takes one SQP iteration); a re-optimisation that does not finish leaves a
@@ -128,6 +131,7 @@ class RecedingOptions(SqpOptions):
     command_samples: int = option(3, ge=2, le=1000)
     max_holds: int = option(40, ge=1, le=100000)
     rescue: bool = option(True)
+    rescue_time_limit: float = option(0.25, gt=0.0, le=MAX_TIME_LIMIT, unit="s")
     every_period: bool = option(True)
 
 
@@ -247,6 +251,8 @@ class Replanner:
         self._lam = None  # IPOPT's multipliers and rows between slices
         self._ipopt_solvers: dict = {}
         self._holds = 0
+        self._sqp_iterations = 0  # SQP iterations spent on the window so far
+        self._by_ipopt = False  # the plan is IPOPT's (a rescue)
         t0 = time.perf_counter()
         self.timings: dict = {}
         initial, ref, timings, error = initial_path(problem, opts.warm_start, seed)
@@ -447,9 +453,12 @@ class Replanner:
                 ), t0)  # fmt: skip
         if changed:
             self._feasible = None  # the plan may not clear the new scene: checked below
-        if changed or slid or self._stale or opts.every_period:
+        # every period: unless IPOPT made the plan (the SQP's pieces keep the soft
+        # minimum's bias on top of its rows, so it would spend the period re-proving it)
+        periodic = opts.every_period and not self._by_ipopt
+        if changed or slid or self._stale or periodic:
             if changed or slid:  # a new window: the SQP first again
-                self._rescuing, self._lam = False, None
+                self._rescuing, self._lam, self._sqp_iterations = False, None, 0
             result = self._reoptimise(d, window)
             if result is not None:
                 return self._record(result, t0)
@@ -504,21 +513,26 @@ class Replanner:
             self._pending, self._resume = self.solver.last_x, self.solver.last_state
         window.solve_time_s = time.perf_counter() - ts
         if timed_out and self._feasible:
+            window.iterations = self._resume["iterations"]
             return self._keep(window, f"window {span} not re-optimised within "
                                       f"{opts.step_time_limit * 1e3:.0f} ms")  # fmt: skip
         if timed_out:
+            self._sqp_iterations += self._resume["iterations"]
+            window.iterations = self._resume["iterations"]
+            if opts.rescue and self._sqp_iterations >= opts.window_iterations:
+                return self._start_rescue(d, window, self._pending, span,
+                                          f"{self._sqp_iterations} iterations")  # fmt: skip
             return self._hold(d, window, f"window not solved within {opts.step_time_limit * 1e3:.0f} ms")
         x, p = out["x"], out["p"]
         window.iterations = int(out["iterations"])
+        self._sqp_iterations += window.iterations
         if self._violation(x, p, out["active"]) <= _FEASIBLE:
             return self._accept(window, x, f"window {span} re-optimised: {out['message']}")
         capped = out.get("converged") is False and "infeasible" not in out["message"]
         if self._feasible:
             return self._keep(window, f"SQP: {out['message']} on window {span}")
         if opts.rescue:
-            self._pending, self._resume, self._rescuing, self._lam = x, None, True, None
-            self._rescue_iterations = 0
-            return self._hold(d, window, f"SQP: {out['message']} on window {span}; IPOPT goes on")
+            return self._start_rescue(d, window, x, span, out["message"])
         if capped:
             self._pending = x  # iteration cap: go on from here next period
             self._resume = self.solver.last_state
@@ -528,6 +542,12 @@ class Replanner:
             d, f"stopped at d_B = {d:.4f} m: no feasible window {span} "
                f"({out['message']}); binding: {po.binding(x, p, po.row_mask)}", name,
         )  # fmt: skip
+
+    def _start_rescue(self, d: float, window: Window, x, span: str, why: str) -> Window:
+        """The SQP gave up on the window: IPOPT goes on from ``x`` in the next periods."""
+        self._pending, self._resume, self._rescuing, self._lam = x, None, True, None
+        self._rescue_iterations = 0
+        return self._hold(d, window, f"SQP: {why} on window {span}; IPOPT goes on")
 
     def _violation(self, x, p, active) -> float:
         """Largest violation of the window's rows at ``x`` (the SQP's own rows: base rows
@@ -548,6 +568,7 @@ class Replanner:
             self.path = self.po.path_from_x(x)
         self.x, self._pending, self._stale, self._resume = x, None, False, None
         self._rescuing, self._lam, self._feasible = False, None, True
+        self._sqp_iterations, self._by_ipopt = 0, False
         window.path, window.message = self.path, message
         return None
 
@@ -567,7 +588,7 @@ class Replanner:
                 "tol": 1e-6,
                 "constr_viol_tol": 1e-6,
                 "mu_strategy": "adaptive",
-                "max_wall_time": float(self.options.step_time_limit),
+                "max_wall_time": float(self.options.rescue_time_limit),
             }
             if warm:
                 ipopt.update(warm_start_init_point="yes", mu_init=1e-4,
@@ -605,7 +626,9 @@ class Replanner:
         self._rescue_iterations += window.iterations
         viol = po.violations(x, p, po.row_mask)
         if viol.max(initial=0.0) <= _FEASIBLE and st.get("success", False):
-            return self._accept(window, x, f"window {span} re-optimised by IPOPT: {status}")
+            self._accept(window, x, f"window {span} re-optimised by IPOPT: {status}")
+            self._by_ipopt = True
+            return None
         more = self._rescue_iterations < self.options.max_iterations
         if more and (status == "Maximum_WallTime_Exceeded" or st.get("success", False)):
             # not there yet (or solved before the refreshed rows): the next slice goes on

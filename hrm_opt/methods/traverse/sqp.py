@@ -358,7 +358,7 @@ class SqpSolver:
         deadline = current_deadline()  # the run's budget (time_limit), every step
         for it in range(options.max_iterations):
             #: where the solve stands, for a caller that stops it and goes on later
-            self.last_state = {"mu": mu, "delta": delta, "lam_g": lam_g}
+            self.last_state = {"mu": mu, "delta": delta, "lam_g": lam_g, "iterations": it}
             deadline.check(f"solving with SQP (step {it + 1})")
             if rows is None:
                 rows = self._rows(x, p, active, jacobian=True)
