@@ -682,7 +682,9 @@ def bench_receding(repeats: int) -> list[Measurement]:
             r = solve(sensed, method)
             wall = time.perf_counter() - t0
             if r.q is None:
-                out.append(_nan_row("receding", f"{method} on {sensed_name}", status=r.status.value))
+                out.append(
+                    _nan_row("receding", f"{method} on {sensed_name}", status=r.status.value)
+                )
                 continue
             true_clear = certify_trajectory(truth, r.d, r.q).min_clearance_m
             clouds = [o for o in sensed.scene.obstacles if not o.analytic and o.surface.points_only]

@@ -10,7 +10,6 @@ from hrm_opt import load_problem, solve
 from hrm_opt.certify.certifier import Certifier, scene_after
 from hrm_opt.exceptions import BadInputError
 from hrm_opt.methods.traverse.receding import Replanner
-from hrm_opt.problem.problem import SceneEvent
 from hrm_opt.result import Status
 
 from ..conftest import ROOT

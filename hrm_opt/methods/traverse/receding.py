@@ -6,9 +6,10 @@ the scene, with the very problem and solver of ``sqp``
 (:mod:`hrm_opt.methods.traverse.path_problem`, :class:`~hrm_opt.methods.traverse.sqp.SqpSolver`):
 no second formulation, its functions built once.
 
-**What is fixed.** Under follow-the-leader tracking (:class:`~hrm_opt.geometry.tracking.SlidingWindow`)
-the arm's configuration at base travel ``d_B`` depends only on the nodes up to the end of
-the link the tip is on, ``T_c`` with ``c = floor(d_B / L_D) + 1``. A node is *laid down*
+**What is fixed.** Under follow-the-leader tracking
+(:class:`~hrm_opt.geometry.tracking.SlidingWindow`) the arm's configuration at base travel
+``d_B`` depends only on the nodes up to the end of the link the tip is on, ``T_c`` with
+``c = floor(d_B / L_D) + 1``. A node is *laid down*
 (committed) once the tip may reach its link within the next control period, and never
 moves again: the executed motion is then the follow-the-leader motion of the final path,
 which is what the certifier replays.
@@ -469,8 +470,8 @@ class Replanner:
         if not cert.passed:
             reason = "; ".join(cert.failures)
             name = str(cert.clearance_obstacle or "")
-            return self._record(self._stop(d, f"stopped at d_B = {d:.4f} m: commands would "
-                                              f"fail the certifier: {reason}", name), t0)  # fmt: skip
+            why = f"stopped at d_B = {d:.4f} m: commands would fail the certifier: {reason}"
+            return self._record(self._stop(d, why, name), t0)
         if ds[-1] >= self._tracking(self.path).travel_max - 1e-12 and len(ds) == 1:
             window.status = "done"
             window.message = "the tip is at the path's end"
@@ -522,7 +523,9 @@ class Replanner:
             if opts.rescue and self._sqp_iterations >= opts.window_iterations:
                 return self._start_rescue(d, window, self._pending, span,
                                           f"{self._sqp_iterations} iterations")  # fmt: skip
-            return self._hold(d, window, f"window not solved within {opts.step_time_limit * 1e3:.0f} ms")
+            return self._hold(
+                d, window, f"window not solved within {opts.step_time_limit * 1e3:.0f} ms"
+            )
         x, p = out["x"], out["p"]
         window.iterations = int(out["iterations"])
         self._sqp_iterations += window.iterations
@@ -591,8 +594,12 @@ class Replanner:
                 "max_wall_time": float(self.options.rescue_time_limit),
             }
             if warm:
-                ipopt.update(warm_start_init_point="yes", mu_init=1e-4,
-                             warm_start_bound_push=1e-6, warm_start_mult_bound_push=1e-6)  # fmt: skip
+                ipopt.update(
+                    warm_start_init_point="yes",
+                    mu_init=1e-4,
+                    warm_start_bound_push=1e-6,
+                    warm_start_mult_bound_push=1e-6,
+                )
             solver = self._ipopt_solvers[key] = po.form.nlp_solver(ipopt, {})
         return solver
 
@@ -711,7 +718,8 @@ def solve_receding(problem, options=None, seed: int = 0) -> PathPlan:
         except TimeLimitReached as exc:
             return PathPlan(None, Status.FAILED, f"receding: {exc}",
                             solve_time_s=time.perf_counter() - t0,
-                            stats={"time_limit_s": exc.limit_s, "time_limit_phase": exc.phase})  # fmt: skip
+                            stats={"time_limit_s": exc.limit_s,
+                                   "time_limit_phase": exc.phase})  # fmt: skip
     stats = {**rp.statistics(), "horizon": opts.horizon, "period_m": opts.period}
     timings = dict(rp.timings)
     timings["solve_s"] = time.perf_counter() - t0 - timings.get("build_s", 0.0)
