@@ -610,9 +610,6 @@ def _traverse(rp) -> list:
 
 def bench_receding(repeats: int) -> list[Measurement]:
     """Receding-horizon re-optimisation (issue 17), side by side with ``nlp``."""
-    from hrm_opt.certify.certifier import certify_trajectory
-    from hrm_opt.constants import CLEARANCE_MARGIN
-    from hrm_opt.geometry.pointcloud import cloud_gap
     from hrm_opt.methods.solve import solve
     from hrm_opt.methods.traverse.nlp import NlpOptions, solve_nlp
     from hrm_opt.methods.traverse.receding import Replanner
@@ -673,7 +670,19 @@ def bench_receding(repeats: int) -> list[Measurement]:
                       missed=",".join(missed) or "none",
                       safe_stops_where_unsolvable=f"{stopped_ok}/{len(problems) - solvable}",
                       one_shot_collisions=f"{collide}/{len(problems)}"))  # fmt: skip
-    # point clouds: certified against the cloud, measured against the true posts/blades
+    return out + bench_point_clouds(quick)
+
+
+def bench_point_clouds(quick: bool = False) -> list[Measurement]:
+    """The point-cloud problems: each method certified against the cloud, measured
+    against the true posts or blades (part of the ``receding`` section)."""
+    from hrm_opt.certify.certifier import certify_trajectory
+    from hrm_opt.constants import CLEARANCE_MARGIN
+    from hrm_opt.geometry.pointcloud import cloud_gap
+    from hrm_opt.methods.solve import solve
+    from hrm_opt.problem.problem import load_problem
+
+    out = []
     for sensed_name, truth_name in (("paper_cylinders_scan", "paper_cylinders"),
                                     ("blade_row_pointcloud", "blade_row")):  # fmt: skip
         sensed, truth = load_problem(sensed_name), load_problem(truth_name)
@@ -694,7 +703,7 @@ def bench_receding(repeats: int) -> list[Measurement]:
                                  if hasattr(o, "surface_points")])  # fmt: skip
                 lo, hi = np.vstack([o.world_points for o in clouds]).min(0), np.vstack(
                     [o.world_points for o in clouds]).max(0)  # fmt: skip
-                pts = pts[np.all((pts >= lo - 0.01) & (pts <= hi + 0.01), axis=1)]
+                pts = pts[np.all((pts >= lo) & (pts <= hi), axis=1)]  # what it covers
                 gap = cloud_gap(np.vstack([o.world_points for o in clouds]), pts)
             bound = CLEARANCE_MARGIN - gap
             out.append(_stats("receding", f"{method} on {sensed_name} vs the true {truth_name}",
@@ -702,7 +711,9 @@ def bench_receding(repeats: int) -> list[Measurement]:
                               cloud_clearance_mm=1e3 * r.min_clearance_m,
                               true_clearance_mm=1e3 * true_clear, gap_mm=1e3 * gap,
                               margin_minus_gap_mm=1e3 * bound,
-                              bound_met=bool(true_clear >= bound)))  # fmt: skip
+                              bound_met=bool(true_clear >= bound),
+                              cloud_minus_gap_met=bool(true_clear >= r.min_clearance_m - gap),
+                              ))  # fmt: skip
     return out
 
 
