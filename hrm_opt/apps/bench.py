@@ -442,36 +442,57 @@ def bench_batch(repeats: int) -> list[Measurement]:
     return out
 
 
-#: the paper's Table III (iterations of its heuristic), for the comparison column
-PAPER_TABLE_III = {
-    (1e-2, 60): 2, (1e-3, 60): 5, (1e-4, 60): 7, (1e-5, 60): 9, (1e-6, 60): 12,
-    (1e-2, 40): 3, (1e-3, 40): 5, (1e-4, 40): 8, (1e-5, 40): 10, (1e-6, 40): 13,
-    (1e-2, 20): 5, (1e-3, 20): 8, (1e-4, 20): 12, (1e-5, 20): 16, (1e-6, 20): 20,
-}  # fmt: skip
+def table_iii_rows(report: dict) -> list[dict]:
+    """The Table III cells of a benchmark report as plain rows (``--json`` writes them
+    under ``"table_iii"``): ``method``, ``protocol``, ``limit_deg``, ``D_mm``,
+    ``iterations_median``, ``iterations_p95``, ``time_median_ms``, ``success_rate``
+    (and, for the heuristic, ``paper_iterations`` and ``paper_met``)."""
+    rows = []
+    for m in report["measurements"]:
+        if m["section"] != "table_iii":
+            continue
+        e = m["extra"]
+        row = {k: e[k] for k in ("method", "protocol", "limit_deg", "D_mm", "iterations_median",
+                                 "iterations_p95")}  # fmt: skip
+        row["time_median_ms"] = m["median_ms"]
+        row["success_rate"] = e["success"]
+        if "paper_iterations" in e:
+            row["paper_iterations"], row["paper_met"] = e["paper_iterations"], e["paper_met"]
+        rows.append(row)
+    return rows
 
 
-def bench_table_iii(repeats: int) -> list[Measurement]:
-    """Table III for the heuristic, ``qp`` and ``nlp``: 200 targets per cell (20 quick)."""
-    from hrm_opt.methods.scan.table_iii import table_iii
+def bench_table_iii(repeats: int, protocols=("paper", "same-limit")) -> list[Measurement]:
+    """Table III for the heuristic, ``qp`` and ``nlp`` under each target protocol
+    (:data:`~hrm_opt.methods.scan.table_iii.PROTOCOLS`): 200 targets per cell (20 quick).
+    Iterations and times are over the converged solves; the heuristic's cells are
+    compared with the paper's counts (:func:`paper_cell_met`)."""
+    from hrm_opt.methods.scan.table_iii import PAPER_TABLE_III, paper_cell_met, table_iii
 
     n = 200 if repeats > 3 else 20
     out = []
-    for method in ("heuristic", "qp", "nlp"):
-        for row in table_iii(method, n_targets=n):
-            tol, lim = row["tolerance_m"], row["limit_deg"]
-            extra = {
-                "success": row["success_rate"],
-                "iterations_median": row["iterations_median"],
-                "iterations_p95": row["iterations_p95"],
-                "time_p95_ms": row["time_p95_ms"],
-            }
-            if method == "heuristic":
-                extra["paper_iterations"] = PAPER_TABLE_III.get((tol, int(lim)), math.nan)
-            nan = math.nan
-            out.append(
-                Measurement("table_iii", f"{method}, D = {tol * 1e3:g} mm, limit {lim:g} deg",
-                            row["time_median_ms"], nan, nan, nan, nan, n, None, extra)
-            )  # fmt: skip
+    for protocol in protocols:
+        for method in ("heuristic", "qp", "nlp"):
+            for row in table_iii(method, n_targets=n, protocol=protocol):
+                tol, lim = row["tolerance_m"], row["limit_deg"]
+                extra = {
+                    "method": method,
+                    "protocol": protocol,
+                    "limit_deg": lim,
+                    "D_mm": tol * 1e3,
+                    "success": row["success_rate"],
+                    "iterations_median": row["iterations_median"],
+                    "iterations_p95": row["iterations_p95"],
+                    "time_p95_ms": row["time_p95_ms"],
+                }
+                if method == "heuristic":
+                    paper = PAPER_TABLE_III.get((tol, int(lim)), math.nan)
+                    extra["paper_iterations"] = paper
+                    extra["paper_met"] = paper_cell_met(row["iterations_median"], paper)
+                nan = math.nan
+                name = f"{method} ({protocol}), D = {tol * 1e3:g} mm, limit {lim:g} deg"
+                out.append(Measurement("table_iii", name, row["time_median_ms"], nan, nan, nan,
+                                       nan, n, None, extra))  # fmt: skip
     return out
 
 
@@ -732,7 +753,9 @@ _RUNNERS = {
 }
 
 
-def run_benchmarks(sections=DEFAULT_SECTIONS, quick: bool = False, progress=None, peers=()) -> dict:
+def run_benchmarks(
+    sections=DEFAULT_SECTIONS, quick: bool = False, progress=None, peers=(), protocols=None
+) -> dict:
     """Run the benchmark sections; returns ``{"machine": ..., "measurements": [...]}``.
 
     Parameters
@@ -745,6 +768,9 @@ def run_benchmarks(sections=DEFAULT_SECTIONS, quick: bool = False, progress=None
         Called with each section name before it runs.
     peers : iterable of str
         Peer libraries for the ``reach`` section (:data:`hrm_opt.apps.peers.PEERS`).
+    protocols : iterable of str, optional
+        Target protocols of the ``table_iii`` section (default both of
+        :data:`~hrm_opt.methods.scan.table_iii.PROTOCOLS`).
     """
     from hrm_opt.apps.peers import PEERS, peer_status
 
@@ -775,8 +801,16 @@ def run_benchmarks(sections=DEFAULT_SECTIONS, quick: bool = False, progress=None
     for s in sections:
         if progress is not None:
             progress(s)
-        ms.extend(_RUNNERS[s](repeats, peers) if s == "reach" else _RUNNERS[s](repeats))
-    return {"machine": machine, "measurements": [asdict(m) | {"met": m.met} for m in ms]}
+        if s == "reach":
+            ms.extend(_RUNNERS[s](repeats, peers))
+        elif s == "table_iii" and protocols:
+            ms.extend(_RUNNERS[s](repeats, tuple(protocols)))
+        else:
+            ms.extend(_RUNNERS[s](repeats))
+    report = {"machine": machine, "measurements": [asdict(m) | {"met": m.met} for m in ms]}
+    if "table_iii" in sections:
+        report["table_iii"] = table_iii_rows(report)
+    return report
 
 
 def format_report(report: dict) -> str:

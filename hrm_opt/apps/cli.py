@@ -444,13 +444,20 @@ def _cmd_bench(args) -> int:
         )
     if args.peer and "reach" not in sections:
         raise BadInputError("peers run in the reach section; add --only reach", field="--peer")
+    if args.protocol and "table_iii" not in sections:
+        raise BadInputError(
+            "the protocol is the table_iii section's; add --only table_iii", field="--protocol"
+        )
     outputs.check_outputs({"--json": args.json})
 
     def progress(section):
         if not args.json_only:
             print(f"running {section} ...", file=sys.stderr, flush=True)
 
-    report = run_benchmarks(sections, quick=args.quick, progress=progress, peers=args.peer)
+    protocols = None if not args.protocol else (args.protocol,)
+    report = run_benchmarks(
+        sections, quick=args.quick, progress=progress, peers=args.peer, protocols=protocols
+    )
     if not args.json_only:
         print(format_report(report))
     if args.json:
@@ -719,6 +726,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--only", default="", help="comma-separated sections")
     bench.add_argument("--json", metavar="FILE", help="write the measurements as JSON")
     bench.add_argument("--json-only", action="store_true", help="print nothing but errors")
+    bench.add_argument(
+        "--protocol",
+        choices=("paper", "same-limit"),
+        help="table_iii: how the targets are drawn (default both): one set from 60 deg "
+        "configurations solved at every limit (paper), or per limit (same-limit)",
+    )
     bench.add_argument(
         "--peer",
         action="append",

@@ -169,20 +169,23 @@ def test_from_the_straight_colliding_arm_through_posts_at_the_margin(robot, post
 
 
 TABLE_III_KEYS = {"tolerance_m", "limit_deg", "success_rate", "iterations_median",
-                  "iterations_p95", "time_median_ms", "time_p95_ms"}  # fmt: skip
+                  "iterations_p95", "time_median_ms", "time_p95_ms", "protocol"}  # fmt: skip
 
 
 def test_table_row_statistics_and_units():
-    """Rates, medians and 95th percentiles of the outcomes; times given in s, shown in ms."""
-    row = table_row(1e-3, 60, [True, True, False, True], [3, 5, 7, 40],
-                    [0.001, 0.002, 0.004, 0.010])  # fmt: skip
-    assert set(row) == TABLE_III_KEYS
+    """Rates over every target; medians and 95th percentiles over the converged ones (a
+    failed solve's iterations are its cap); times given in s, shown in ms."""
+    row = table_row(1e-3, 60, [True, True, False, True], [3, 5, 300, 40],
+                    [0.001, 0.002, 0.090, 0.010])  # fmt: skip
+    assert set(row) == TABLE_III_KEYS - {"protocol"}
     assert row["tolerance_m"] == 1e-3 and row["limit_deg"] == 60.0
     assert row["success_rate"] == 0.75
-    assert row["iterations_median"] == 6.0
-    assert row["iterations_p95"] == pytest.approx(np.percentile([3, 5, 7, 40], 95))
-    assert row["time_median_ms"] == pytest.approx(3.0, rel=1e-12)
-    assert row["time_p95_ms"] == pytest.approx(1e3 * np.percentile([0.001, 0.002, 0.004, 0.01], 95))
+    assert row["iterations_median"] == 5.0
+    assert row["iterations_p95"] == pytest.approx(np.percentile([3, 5, 40], 95))
+    assert row["time_median_ms"] == pytest.approx(2.0, rel=1e-12)
+    assert row["time_p95_ms"] == pytest.approx(1e3 * np.percentile([0.001, 0.002, 0.01], 95))
+    none = table_row(1e-3, 20, [False, False], [300, 300], [0.1, 0.1])
+    assert none["success_rate"] == 0.0 and np.isnan(none["iterations_median"])
 
 
 def test_table_iii_rows(robot):

@@ -415,6 +415,7 @@ def test_table_iii_small():
         "iterations_p95",
         "time_median_ms",
         "time_p95_ms",
+        "protocol",
     }
     for row in rows:
         assert set(row) == keys
@@ -429,3 +430,30 @@ def test_table_iii_small():
         assert its == sorted(its)  # tighter tolerance, never fewer iterations
         assert block[0]["success_rate"] == 1.0
         assert min(r["success_rate"] for r in block) >= 0.9
+
+
+def test_table_iii_paper_protocol_reproduces_the_papers_counts():
+    """One target set from 60 deg configurations solved at every limit (the "paper"
+    protocol): every cell within 25 % of the paper's median iterations, or within one
+    iteration where the paper's count is at most 5; about half the targets are out of
+    reach at 20 deg, as the paper remarks. Per limit (the "same-limit" protocol) the
+    counts at 20 deg are several times the paper's."""
+    from hrm_opt.exceptions import BadInputError
+    from hrm_opt.methods.scan.table_iii import PAPER_TABLE_III, paper_cell_met, table_targets
+
+    rows = heuristic_table_iii(n_targets=200, protocol="paper")
+    for row in rows:
+        paper = PAPER_TABLE_III[(row["tolerance_m"], int(row["limit_deg"]))]
+        assert paper_cell_met(row["iterations_median"], paper), (row, paper)
+        assert row["protocol"] == "paper"
+    at20 = [r["success_rate"] for r in rows if r["limit_deg"] == 20]
+    assert all(0.3 <= s <= 0.7 for s in at20)
+    assert all(r["success_rate"] >= 0.99 for r in rows if r["limit_deg"] == 60)
+    same = heuristic_table_iii(n_targets=200, limits_deg=(20,), tolerances=(1e-6,))
+    assert same[0]["iterations_median"] > 3 * PAPER_TABLE_III[(1e-6, 20)]
+    # the paper protocol's targets are one set; the same-limit ones differ per limit
+    a = table_targets("paper", 5, 20, 2, 0, 0.1285, 8)
+    assert np.array_equal(a, table_targets("paper", 5, 60, 0, 0, 0.1285, 8))
+    assert not np.allclose(table_targets("same-limit", 5, 20, 2, 0, 0.1285, 8), a)
+    with pytest.raises(BadInputError, match="protocol"):
+        table_targets("mine", 5, 20, 2, 0, 0.1285, 8)
