@@ -18,10 +18,13 @@ as little motion of the confined joints as an optimisation-based IK?
 
 **Set-up.** Three IK methods: `heuristic` (the paper's serpentine IK, with a 3DSE collision
 check per point), `nlp` (a nonlinear program solved by IPOPT) and `qp` (sequential quadratic
-programs). *Table III*: `hrm_opt.methods.scan.table_iii` draws 50 reachable tip targets per
-bend limit $\theta_c$ = 60, 40, 20° (random configurations with every bend within the
-limit, seeded), and solves each from the straight arm, without obstacles, position only, to
-the tolerance $D$ = 10 mm to 0.001 mm: success rate, iterations, time per solve [ms].
+programs). *Table III*: `hrm_opt.methods.scan.table_iii` draws 50 reachable tip targets
+(tips of random configurations, seeded) and solves each from the straight arm, without
+obstacles, position only, at the bend limits $\theta_c$ = 60, 40, 20° and the tolerances
+$D$ = 10 mm to 0.001 mm: success rate, iterations and time per solve [ms] of the converged
+solves. The paper does not say how its targets were drawn, so two protocols: *same-limit*,
+each $\theta_c$ with its own targets from configurations bent within that same limit; and
+*paper*, one target set from configurations bent within 60° solved at every $\theta_c$.
 *Scans*: the arm `hrm16` (8 universal joints, link length 128.5 mm, link radius 50 mm) with
 its base fixed in front of `blade_0` of a four-blade row on a hub. `problems/blade_scan_vertical.toml`
 is a serpentine raster of 5 × 13 points (60 × 120 mm, 70 mm stand-off) with the four
@@ -39,21 +42,25 @@ free region, and the bends at the scan points [deg] against the regional limits.
     (
         "code",
         """
-from hrm_opt.methods.scan.table_iii import table_iii
+from hrm_opt.methods.scan.table_iii import PAPER_TABLE_III, PROTOCOLS, paper_cell_met, table_iii
 
 METHODS = ("heuristic", "nlp", "qp")
 TOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)  # D [m]
 LIMITS = (60, 40, 20)  # theta_c [deg]
-tab = {m: table_iii(m, n_targets=50, tolerances=TOLS, limits_deg=LIMITS) for m in METHODS}
-row = {(m, r["tolerance_m"], r["limit_deg"]): r for m in METHODS for r in tab[m]}
-print("Table III, 50 targets per limit: median iterations (95th percentile) / success rate")
-print("method      D [mm]   " + "   ".join(f"theta_c = {c} deg".ljust(19) for c in LIMITS))
-for m in METHODS:
-    for D in TOLS:
-        cells = [f"{row[m, D, float(c)]['iterations_median']:5.1f} ({row[m, D, float(c)]['iterations_p95']:5.1f}) / "
-                 f"{row[m, D, float(c)]['success_rate']:.2f}" for c in LIMITS]
-        print(f"{m:<10} {1e3 * D:7.3f}   " + "   ".join(cells))
-print()
+tab = {(p, m): table_iii(m, n_targets=50, tolerances=TOLS, limits_deg=LIMITS, protocol=p)
+       for p in PROTOCOLS for m in METHODS}
+rows = {(p, m, r["tolerance_m"], r["limit_deg"]): r for (p, m), rs in tab.items() for r in rs}
+row = {k[1:]: r for k, r in rows.items() if k[0] == "same-limit"}  # the figures below
+prow = {k[1:]: r for k, r in rows.items() if k[0] == "paper"}
+for p, table in (("same-limit", row), ("paper", prow)):
+    print(f"Table III, {p} protocol, 50 targets: median iterations (95th percentile) / success rate")
+    print("method      D [mm]   " + "   ".join(f"theta_c = {c} deg".ljust(19) for c in LIMITS))
+    for m in METHODS:
+        for D in TOLS:
+            cells = [f"{table[m, D, float(c)]['iterations_median']:5.1f} ({table[m, D, float(c)]['iterations_p95']:5.1f}) / "
+                     f"{table[m, D, float(c)]['success_rate']:.2f}" for c in LIMITS]
+            print(f"{m:<10} {1e3 * D:7.3f}   " + "   ".join(cells))
+    print()
 print("the paper's Table III (heuristic, iterations): D = 10, 1, 0.1, 0.01, 0.001 mm")
 print("  theta_c = 60 deg: 2, 5, 7, 9, 12;  40 deg: 3, 5, 8, 10, 13;  20 deg: 5, 8, 12, 16, 20")
 """,
@@ -69,6 +76,39 @@ for m in METHODS:
 print("the paper's heuristic (its Table III): 0.023 to 0.222 ms")
 """,
         ["timings"],
+    ),
+    (
+        "md",
+        r"""
+**The protocol question.** Under the same-limit protocol the heuristic needs several times the
+paper's iterations at 40° and 20°. The cause is the target set, not the cone limits: targets
+from configurations bent within 20° lie near full reach with a nearly straight arm, where
+FABRIK-style passes converge slowly even without limits. Solving one set of targets drawn from
+60° configurations at every limit (the *paper* protocol) gives the paper's counts: below, each
+cell of the heuristic against the paper (the target: within 25 %, or within one iteration where
+the paper's count is at most 5), with the share of targets reached — at 20° about half are out
+of reach within the limit, which is the paper's remark that "smaller $\theta_c$ may lead to the
+failure of IK solutions".
+""",
+    ),
+    (
+        "code",
+        """
+print("heuristic, paper protocol: median iterations (paper) per D, success rate")
+for c in LIMITS:
+    cells = []
+    for D in TOLS:
+        r = prow["heuristic", D, float(c)]
+        ok = paper_cell_met(r["iterations_median"], PAPER_TABLE_III[(D, c)])
+        cells.append(f"{r['iterations_median']:4.0f} ({PAPER_TABLE_III[(D, c)]:2d}){'' if ok else ' MISSED'}")
+    rate = min(prow["heuristic", D, float(c)]["success_rate"] for D in TOLS)
+    print(f"  theta_c = {c} deg: " + "  ".join(cells) + f"   reached {100 * rate:.0f} %")
+cells_met = sum(paper_cell_met(prow["heuristic", D, float(c)]["iterations_median"], PAPER_TABLE_III[(D, c)])
+                for D in TOLS for c in LIMITS)
+same_met = sum(paper_cell_met(row["heuristic", D, float(c)]["iterations_median"], PAPER_TABLE_III[(D, c)])
+               for D in TOLS for c in LIMITS)
+print(f"cells within the target: paper protocol {cells_met} of 15, same-limit protocol {same_met} of 15")
+""",
     ),
     (
         "md",
@@ -265,7 +305,7 @@ def _its(m, D, c):
     return row[m, D, float(c)]["iterations_median"]
 
 def _succ(m):
-    return min(r["success_rate"] for r in tab[m])
+    return min(r["success_rate"] for r in tab["same-limit", m])
 
 res = {k: (sum(p.success for p in r.points), len(r.points), r) for k, (_, r) in scans.items()}
 mt = {k: r.metrics for k, (_, r) in scans.items()}
@@ -278,11 +318,15 @@ miss = [p.index for p in scans["surround", "heuristic"][1].points if not p.succe
 Markdown(f\"\"\"
 **Conclusion.** *Table III.* The heuristic's iteration count grows steadily as $D$ shrinks,
 as in the paper, and at $\\\\theta_c$ = 60° it is close to the paper's (median {_its('heuristic', 1e-2, 60):g}
-at 10 mm to {_its('heuristic', 1e-6, 60):g} at 0.001 mm, against 2 to 12). With tighter limits
-it needs far more than the paper reports: {_its('heuristic', 1e-6, 40):g} at 40° and
-{_its('heuristic', 1e-6, 20):g} at 20° for $D$ = 0.001 mm (paper: 13 and 20). It converged on
-{100 * _succ('heuristic'):.0f} % of these reachable, obstacle-free targets, so the failures the
-paper warns of at small $\\\\theta_c$ did not appear here. The optimisation IKs hardly depend on
+at 10 mm to {_its('heuristic', 1e-6, 60):g} at 0.001 mm, against 2 to 12). With targets drawn per
+limit (same-limit protocol) it needs far more than the paper reports at tighter limits:
+{_its('heuristic', 1e-6, 40):g} at 40° and {_its('heuristic', 1e-6, 20):g} at 20° for $D$ = 0.001 mm
+(paper: 13 and 20), converging on {100 * _succ('heuristic'):.0f} % of the targets. With one target
+set from 60° configurations solved at every limit (paper protocol), {cells_met} of the 15 cells
+land within the target of the paper's counts ({prow['heuristic', 1e-6, 40.0]['iterations_median']:g}
+and {prow['heuristic', 1e-6, 20.0]['iterations_median']:g} at 0.001 mm), and at 20° only
+{100 * min(prow['heuristic', D, 20.0]['success_rate'] for D in TOLS):.0f} % of the targets are reached,
+the failures the paper warns of: the paper's table is most likely this protocol. The optimisation IKs hardly depend on
 $D$: `qp` needs {min(_its('qp', D, c) for D in TOLS for c in LIMITS):.0f} to
 {max(_its('qp', D, c) for D in TOLS for c in LIMITS):.0f} steps, and `nlp`'s IPOPT iteration count
 does not change with $D$ at all ({_its('nlp', 1e-2, 60):.0f} at 60°, whatever $D$), i.e. its own
