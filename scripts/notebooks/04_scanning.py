@@ -314,7 +314,6 @@ ratios = [mt[mode, m]["joint_motion_confined_rad"] / mt[mode, "heuristic"]["join
 _pv, _rv = scans["vertical", "heuristic"]
 _b1 = np.degrees([_pv.robot.bend_angles(q)[0] for q in _rv.q])
 at_limit = int(np.sum(_b1 >= bend_max["vertical", "heuristic"][2] - 0.01))
-miss = [p.index for p in scans["surround", "heuristic"][1].points if not p.success]
 Markdown(f\"\"\"
 **Conclusion.** *Table III.* The heuristic's iteration count grows steadily as $D$ shrinks,
 as in the paper, and at $\\\\theta_c$ = 60° it is close to the paper's (median {_its('heuristic', 1e-2, 60):g}
@@ -336,9 +335,11 @@ above (this machine, Python; not compared between runs).
 *Scans.* On the vertical raster all three methods reach all {res['vertical', 'heuristic'][1]} points,
 with the certified clearance to the blade at {1e3 * res['vertical', 'heuristic'][2].min_clearance_m:.1f},
 {1e3 * res['vertical', 'nlp'][2].min_clearance_m:.1f} and {1e3 * res['vertical', 'qp'][2].min_clearance_m:.1f} mm
-(heuristic, nlp, qp). On the surround loop the heuristic misses {len(miss)} of
-{res['surround', 'heuristic'][1]} points (points {', '.join(map(str, miss))}: it stalls short of the
-target under the bend limits), while `nlp` and `qp` reach all of them. The largest tip errors are
+(heuristic, nlp, qp). On the surround loop the heuristic reaches {res['surround', 'heuristic'][0]} of
+{res['surround', 'heuristic'][1]} points, as `nlp` and `qp` do; its hardest points need
+{max(p.iterations for p in scans['surround', 'heuristic'][1].points)} iterations: when the cones of the last two
+joints come to overlap, the last link snaps onto the camera axis and the tip error jumps before it
+falls again (the stall test restarts there). The largest tip errors are
 {1e3 * mt['vertical', 'heuristic']['position_error_max_m']:.3f} mm (heuristic, its own 0.01 mm tolerance),
 {1e3 * max(mt['vertical', 'nlp']['position_error_max_m'], mt['surround', 'nlp']['position_error_max_m']):.4f} mm (nlp) and
 {1e3 * max(mt['vertical', 'qp']['position_error_max_m'], mt['surround', 'qp']['position_error_max_m']):.3f} mm (qp), all far inside
@@ -354,8 +355,8 @@ them by {mt['vertical', 'heuristic']['joint_motion_confined_rad']:.2f} rad, the 
 {mt['vertical', 'nlp']['joint_motion_confined_rad']:.2f} (nlp) and {mt['vertical', 'qp']['joint_motion_confined_rad']:.2f} rad (qp),
 {mt['vertical', 'heuristic']['joint_motion_confined_rad'] / mt['vertical', 'nlp']['joint_motion_confined_rad']:.1f} times less;
 on the surround loop {mt['surround', 'heuristic']['joint_motion_confined_rad']:.2f} rad against
-{mt['surround', 'nlp']['joint_motion_confined_rad']:.2f} and {mt['surround', 'qp']['joint_motion_confined_rad']:.2f} rad
-(the heuristic's total also skips its two missed points). The free joints move
+{mt['surround', 'nlp']['joint_motion_confined_rad']:.2f} and {mt['surround', 'qp']['joint_motion_confined_rad']:.2f} rad.
+The free joints move
 {mt['vertical', 'heuristic']['joint_motion_work_rad']:.2f} rad against {mt['vertical', 'nlp']['joint_motion_work_rad']:.2f}
 and {mt['vertical', 'qp']['joint_motion_work_rad']:.2f} rad. The heuristic also works at the regional limits: its largest confined bend on the vertical raster is
 {bend_max['vertical', 'heuristic'][0]:.2f}° (limit {bend_max['vertical', 'heuristic'][2]:.0f}°; joint 1 is within 0.01° of it at

@@ -14,8 +14,9 @@ from hrm_opt.result import Status
 
 from ..conftest import ROOT
 
-#: no time cap per window: the outcome of the solver, not of the machine's speed
-UNCAPPED = {"step_time_limit": 600.0}
+#: no time cap per window or rescue slice: the outcome of the solvers, not of the
+#: machine's speed
+UNCAPPED = {"step_time_limit": 600.0, "rescue_time_limit": 600.0}
 
 
 @pytest.fixture(scope="module")

@@ -165,7 +165,8 @@ EXPECTED = {
     "blade_row_pointcloud/pipeline": (S, 0.028102496759066647, "radius 62.5 mm is clear"),
     "blade_row_pointcloud/sqp": (S, 0.02918507164376287, "SQP: converged"),
     "blade_row_pointcloud/receding": (S, 0.029185119738034573, "38 windows re-optimised"),
-    "blade_scan_surround/heuristic": (F, 0.01312510056949058, "2 of 25 point(s) not reached"),
+    # the stall window restarts when the wrist cones come to overlap (issue 18): all 25
+    "blade_scan_surround/heuristic": (S, 0.01312510056949058, "25 scan points, certified"),
     "blade_scan_surround/nlp": (S, 0.012529703470962189, "25 scan points, certified"),
     "blade_scan_surround/qp": (S, 0.012034542416219637, "25 scan points, certified"),
     "blade_scan_vertical/heuristic": (S, 0.019878833244354563, "65 scan points, certified"),
@@ -232,7 +233,7 @@ GATE_OPTIONS = {
     "sqp": {"time_limit": 600.0},
     "pipeline": {"volume_spacing": 0.0},
     # and no per-step time cap: a hold would make the laid-down path the machine's
-    "receding": {"time_limit": 600.0, "step_time_limit": 600.0},
+    "receding": {"time_limit": 600.0, "step_time_limit": 600.0, "rescue_time_limit": 600.0},
 }
 
 

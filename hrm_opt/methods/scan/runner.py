@@ -33,13 +33,14 @@ class ScanOptions(IkOptions):
     tolerance : float
         Convergence threshold ``D`` of the heuristic [m]. Default 1e-5; range (0, 0.1] m.
     heuristic_iterations : int
-        Iteration cap of the heuristic. Default 500; range [1, 1000000].
+        Iteration cap of the heuristic per scan point. Default 1000 (``blade_scan_surround``'s
+        point 4 takes 589); range [1, 1000000].
     collision_check : bool
         Assess each heuristic update with the 3DSE (default True).
     """
 
     tolerance: float = option(1e-5, gt=0.0, le=0.1, unit="m")
-    heuristic_iterations: int = option(500, ge=1, le=1000000)
+    heuristic_iterations: int = option(1000, ge=1, le=1000000)
     collision_check: bool = option(True)
 
     def ik_options(self) -> IkOptions:

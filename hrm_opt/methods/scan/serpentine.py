@@ -102,7 +102,11 @@ iterations) and the jams above early, which is what keeps the batch solver fast.
 Cost: at 20 deg with a tip direction ~0.6 % of the targets that would converge within
 500 iterations are given up (99.2 % instead of 99.8 %); ``stall_window=0`` restores
 the plain "until D or the cap" loop. Unreachable targets never raise and never
-produce NaN.
+produce NaN. With a tip direction, the window restarts whenever the last joint's cone
+starts or stops admitting the direction: when the cones of the last two joints come to
+overlap, the last link snaps onto the direction and the tip error jumps (from 0.1 to
+2.7 mm on ``blade_scan_surround``'s point 4) before it falls again, which is progress
+from a new state, not a stall.
 
 :func:`serpentine_ik_batch` runs exactly the same arithmetic, vectorised over the
 batch, so it agrees with :func:`serpentine_ik` to rounding (bit for bit in practice,
@@ -734,8 +738,12 @@ def serpentine_ik(
     if err <= tol and _state_ok(X, Y, Z, L, CL, h, d):
         return result(X, Y, Z, 0, err, True, "nodes0 already at the target")
     history = [err]
+    since, prev_ok = 0, None  # the stall window restarts when the tip cone's state flips
     for it in range(1, options.max_iterations + 1):
         NX, NY, NZ, new_err, ok = _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd)
+        if prev_ok is not None and ok != prev_ok:
+            since = it
+        prev_ok = ok
         if collides is not None and collides(np.array([NX, NY, NZ]).T):
             cx, cy, cz = X[N], Y[N], Z[N]
             f = 1.0
@@ -760,7 +768,7 @@ def serpentine_ik(
             return result(X, Y, Z, it, new_err, True, msg)
         err = new_err
         history.append(err)
-        if W and it >= W and err > ratio * history[it - W]:
+        if W and it - since >= W and err > ratio * history[it - W]:
             msg = f"stalled after {it} iterations at error {err:.6g} m (> tolerance {tol:g} m)"
             if not ok:
                 msg += "; tip direction not reachable under the last joint limit"

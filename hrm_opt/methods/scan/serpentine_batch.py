@@ -296,14 +296,19 @@ def serpentine_ik_batch(
     d = None if d is None else d[:, keep]
     hist = np.empty((max(W, 1), err.size))  # ring buffer of the last W errors
     hist[0] = err
+    since = np.zeros(err.size, dtype=np.int64)  # stall window start (tip cone flips)
+    prev_ok = np.full(err.size, -1, dtype=np.int8)  # -1: no iteration yet
     for it in range(1, options.max_iterations + 1):
         if act.size == 0:
             break
         P, err, ok = _viterate(P, t, L, C, S, CL, h, d, fwd)
+        ok = np.broadcast_to(ok, err.shape)
+        since[(prev_ok >= 0) & (ok != (prev_ok == 1))] = it
+        prev_ok = ok.astype(np.int8)
         conv = (err <= tol) & ok
         fin = conv
         if W and it >= W:
-            fin = fin | (err > ratio * hist[it % W])
+            fin = fin | ((it - since >= W) & (err > ratio * hist[it % W]))
         if W:
             hist[it % W] = err
         if it == options.max_iterations:
@@ -317,6 +322,7 @@ def serpentine_ik_batch(
             keep = ~fin
             act = act[keep]
             P, t, err, hist = P[..., keep], t[:, keep], err[keep], hist[:, keep]
+            since, prev_ok = since[keep], prev_ok[keep]
             if d is not None:
                 d = d[:, keep]
     return {"nodes": out_nodes, "iterations": out_it, "error": out_err, "converged": out_conv}

@@ -547,9 +547,14 @@ class Replanner:
         )  # fmt: skip
 
     def _start_rescue(self, d: float, window: Window, x, span: str, why: str) -> Window:
-        """The SQP gave up on the window: IPOPT goes on from ``x`` in the next periods."""
+        """The SQP gave up on the window: IPOPT goes on from ``x`` in the next periods.
+
+        What blocks the SQP's iterate is kept for the message of a stop: on an infeasible
+        window IPOPT's own iterate wanders (it may squeeze past other obstacles)."""
         self._pending, self._resume, self._rescuing, self._lam = x, None, True, None
         self._rescue_iterations = 0
+        p = self.po.parameters(x, self.reference)
+        self._sqp_binding = (self._blocking(x, p), self.po.binding(x, p, self.po.row_mask))
         return self._hold(d, window, f"SQP: {why} on window {span}; IPOPT goes on")
 
     def _violation(self, x, p, active) -> float:
@@ -642,10 +647,10 @@ class Replanner:
             return self._hold(d, window, f"IPOPT: {status} on window {span}")
         if status == "Maximum_WallTime_Exceeded" or not more:
             status = f"{self._rescue_iterations} iterations, {status}"
-        name = self._blocking(x, p)
+        name, binding = self._sqp_binding
         return self._stop(
             d, f"stopped at d_B = {d:.4f} m: no feasible window {span} (SQP, then IPOPT: "
-               f"{status}); binding: {po.binding(x, p, po.row_mask)}", name,
+               f"{status}); binding at the SQP's iterate: {binding}", name,
         )  # fmt: skip
 
     def _hold(self, d: float, window: Window, message: str) -> Window:
