@@ -213,3 +213,21 @@ def test_ipopt_rescues_a_window_the_sqp_cannot_solve():
     r = solve(problem, "receding", options=UNCAPPED)
     assert r.success, r.message
     assert r.certificate["passed"] and r.min_clearance_m >= 0
+
+
+def test_an_obstacle_on_the_arm_itself_is_reported_by_the_certifier(tmp_path, cylinders):
+    """Debris appearing on the arm where it stands: the base stops, and the stop's
+    command (staying put) is certified too, so its failure is in the message."""
+    rp0 = Replanner(cylinders, UNCAPPED)
+    _run(rp0)
+    q = rp0._commands(0.30, rp0.path, hold=True)[1][0]
+    on_arm = cylinders.robot.nodes(q)[5]  # a joint of the arm at d_B = 0.30 m
+    problem = _with_event(
+        tmp_path,
+        f'[[events]]\nat_travel = 0.30\naction = "add"\n[events.obstacle]\nname = "debris"\n'
+        f'type = "sphere"\ncenter = [{on_arm[0]}, {on_arm[1]}, {on_arm[2]}]\nradius = 0.01\n',
+    )
+    rp = Replanner(problem, UNCAPPED)
+    stop = _run(rp)[-1]
+    assert stop.status == "stop" and stop.blocking == "debris"
+    assert "where it stands: collision" in stop.message and stop.clearance_m < 0

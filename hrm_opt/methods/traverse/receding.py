@@ -78,6 +78,8 @@ STEP_STATUSES = ("advance", "hold", "stop", "done")
 
 #: Largest row violation of an accepted window (rows in their own units, as ``sqp``).
 _FEASIBLE = 1e-4
+#: Numerical failures of a solver call that a step turns into a hold or a kept plan
+_SOLVER_ERRORS = (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError)
 
 
 @dataclass(frozen=True)
@@ -242,7 +244,7 @@ class Replanner:
         self.travel = 0.0
         self.windows: list[Window] = []
         self._events_applied = 0
-        self._certifiers: dict = {}
+        self._cert: tuple = (None, None)  # (scene, its certifier)
         self._stopped: Window | None = None
         self._pending = None  # the last iterate of a window stopped by its time cap
         self._stale = False  # the plan does not fit the scene or window yet
@@ -321,16 +323,18 @@ class Replanner:
         return name
 
     def _certifier(self) -> Certifier:
-        key = id(self.scene)
-        c = self._certifiers.get(key)
-        if c is None:
-            self._certifiers = {key: Certifier(self.problem, obstacles=self.scene.obstacles)}
-            c = self._certifiers[key]
-        return c
+        """The independent certifier of the scene known now (made once per scene)."""
+        scene, cert = self._cert
+        if scene is not self.scene:
+            cert = Certifier(self.problem, obstacles=self.scene.obstacles)
+            self._cert = (self.scene, cert)
+        return cert
 
     def _committed_at(self, d: float) -> int:
-        """Nodes laid down once the base may travel to ``d`` [m]."""
-        return int(min(self.k, math.floor(d / self.L - 1e-9) + 1))
+        """Nodes laid down once the base may travel to ``d`` [m] (the link index of
+        :meth:`SlidingWindow.nodes_at <hrm_opt.geometry.tracking.SlidingWindow.nodes_at>`,
+        with its rounding, plus one)."""
+        return int(min(self.k, math.floor(d / self.L + 1e-12) + 1))
 
     def _update_scene(self, d: float, scene_update) -> bool:
         """Apply the problem's events up to ``d`` (or ``scene_update``); True if the
@@ -452,8 +456,9 @@ class Replanner:
                 return self._record(self._stop(
                     d, f"stopped at d_B = {d:.4f} m: {name} reaches the laid-down path", name
                 ), t0)  # fmt: skip
-        if changed:
-            self._feasible = None  # the plan may not clear the new scene: checked below
+        if changed or slid:  # the window's rows change: does the plan still clear them?
+            self._feasible = None
+            self._resume = None  # another problem: the SQP starts afresh
         # every period: unless IPOPT made the plan (the SQP's pieces keep the soft
         # minimum's bias on top of its rows, so it would spend the period re-proving it)
         periodic = opts.every_period and not self._by_ipopt
@@ -487,7 +492,7 @@ class Replanner:
         iterate and multipliers) while the base holds."""
         po, opts = self.po, self.options
         first = max(self.committed, po.prefix) + 1
-        last = self.k if opts.horizon <= 0 else min(self.k, self.committed + opts.horizon)
+        last = self.k if opts.horizon <= 0 else min(self.k, first + opts.horizon - 1)
         free = tuple(range(first, last + 1))
         if not free:  # everything is laid down
             return None
@@ -512,6 +517,14 @@ class Replanner:
             timed_out, out = True, None
             # go on from here next period, with the solver's penalty and trust radius
             self._pending, self._resume = self.solver.last_x, self.solver.last_state
+        except _SOLVER_ERRORS as exc:  # a numerical failure: a result, not a crash
+            window.solve_time_s = time.perf_counter() - ts
+            self._pending, self._resume = None, None
+            if self._feasible:
+                return self._keep(window, f"SQP failed on window {span} ({exc})")
+            if opts.rescue:
+                return self._start_rescue(d, window, x0, span, f"failed ({exc})")
+            return self._hold(d, window, f"SQP failed on window {span} ({exc})")
         window.solve_time_s = time.perf_counter() - ts
         if timed_out and self._feasible:
             window.iterations = self._resume["iterations"]
@@ -622,7 +635,12 @@ class Replanner:
         if warm:
             args.update(lam_g0=self._lam[0], lam_x0=self._lam[1])
         solver = self._ipopt(warm)
-        sol = solver(**args)
+        try:
+            sol = solver(**args)
+        except _SOLVER_ERRORS as exc:  # a numerical failure: a result, not a crash
+            window.solve_time_s = time.perf_counter() - ts
+            self._lam = None
+            return self._hold(d, window, f"IPOPT failed on window {span} ({exc})")
         st = solver.stats()
         status = str(st.get("return_status", "unknown"))
         x = np.asarray(sol["x"]).reshape(-1)
@@ -671,13 +689,27 @@ class Replanner:
         return window
 
     def _record(self, w: Window, t0: float) -> Window:
-        w.step_time_s = time.perf_counter() - t0
         if w.status == "stop" and (w.commands is None or not len(w.travels)):
             if self.path is not None:
                 try:
                     w.travels, w.commands = self._commands(w.travel, self.path, hold=True)
                 except BadInputError:
                     pass
+        if w.status in ("hold", "stop") and w.commands is not None and len(w.travels):
+            # staying put is a command too: the certifier checks it against the scene now
+            cert = self._certifier().check(w.commands, at=w.travels)
+            w.clearance_m = float(cert.min_clearance_m)
+            if not cert.passed:
+                reason = "; ".join(cert.failures)
+                if w.status == "hold":
+                    w = self._stop(w.travel, f"stopped at d_B = {w.travel:.4f} m: the arm where "
+                                             f"it stands fails the certifier: {reason}",
+                                   str(cert.clearance_obstacle or ""))  # fmt: skip
+                    w.travels, w.commands = self._commands(w.travel, self.path, hold=True)
+                    w.clearance_m = float(cert.min_clearance_m)
+                else:
+                    w.message += f" (where it stands: {reason})"
+        w.step_time_s = time.perf_counter() - t0
         self.windows.append(w)
         return w
 

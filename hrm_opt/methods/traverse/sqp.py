@@ -338,7 +338,9 @@ class SqpSolver:
         self.rows_in = np.flatnonzero(~self.eq & keep)
         F = np.flatnonzero(po.lbx < po.ubx)
         self._free = F = slice(None) if len(F) == n else F
-        x = self.last_x = np.clip(x, po.lbx, po.ubx)
+        if not isinstance(F, slice):  # a window's fixed variables hold their values
+            x = np.clip(x, po.lbx, po.ubx)
+        self.last_x = x
         p = po.parameters(x, reference)
         active = po.active_rows(x)
         mu = float(options.penalty)
