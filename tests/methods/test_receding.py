@@ -85,6 +85,7 @@ def test_receding_is_certified_where_the_one_shot_plan_collides(moved_post):
     assert r.stats["replans"] >= 2 and r.stats["reoptimisation_total_s"] > 0
 
 
+@pytest.mark.slow  # two traverses, 8 s
 def test_a_scene_update_through_the_api_equals_the_problems_event(cylinders, moved_post):
     (event,) = moved_post.events
     rp = Replanner(cylinders, UNCAPPED)
@@ -124,6 +125,7 @@ def test_an_obstacle_on_the_laid_down_path_stops_the_base(tmp_path):
     assert r.stats["blocking"] == "debris" and r.stats["stopped_at_m"] == pytest.approx(0.30)
 
 
+@pytest.mark.slow  # the IPOPT rescue's 200 iterations, 12 s
 def test_a_blocked_passage_stops_the_base_with_the_obstacle_named(tmp_path):
     # a wall across every passage beyond the posts, found at d_B = 0.30 m
     problem = _with_event(
@@ -215,6 +217,7 @@ def test_ipopt_rescues_a_window_the_sqp_cannot_solve():
     assert r.certificate["passed"] and r.min_clearance_m >= 0
 
 
+@pytest.mark.slow  # two traverses, 6 s
 def test_an_obstacle_on_the_arm_itself_is_reported_by_the_certifier(tmp_path, cylinders):
     """Debris appearing on the arm where it stands: the base stops, and the stop's
     command (staying put) is certified too, so its failure is in the message."""
