@@ -617,18 +617,6 @@ EVENTS_FAMILY = "events?n=20&gap=1.3..1.6&seed=0"
 EVENTS_FAMILY_QUICK = "events?n=3&gap=1.3..1.6&seed=5"
 
 
-def _traverse(rp) -> list:
-    """Step a replanner to the end of its traverse; its windows."""
-    d, windows = 0.0, []
-    for _ in range(100_000):
-        w = rp.step(d)
-        windows.append(w)
-        if w.status in ("stop", "done"):
-            break
-        d = float(w.travels[-1])
-    return windows
-
-
 def bench_receding(repeats: int) -> list[Measurement]:
     """Receding-horizon re-optimisation (issue 17), side by side with ``nlp``."""
     from hrm_opt.methods.solve import solve
@@ -642,12 +630,12 @@ def bench_receding(repeats: int) -> list[Measurement]:
     cyl = load_problem("paper_cylinders")
     # one full nlp solve and the receding traverses, alternating, warm (built once)
     solve_nlp(cyl, NlpOptions(), 0)
-    _traverse(Replanner(cyl))
+    Replanner(cyl).run()
     nlp_s, reopt, steps, totals, iters = [], [], [], [], []
     for _ in range(repeats):
         nlp_s.append(solve_nlp(cyl, NlpOptions(), 0).timings["solve_s"])
         rp = Replanner(cyl)
-        windows = _traverse(rp)
+        windows = rp.run()
         solves = [w.solve_time_s for w in windows if w.replanned]
         reopt += solves
         totals.append(sum(solves))

@@ -69,13 +69,7 @@ then by a certifier of its own.
         "code",
         """
 rp = Replanner(problem, {"step_time_limit": 600.0})
-windows, d = [], 0.0
-while True:
-    w = rp.step(d)
-    windows.append(w)
-    if w.status in ("stop", "done"):
-        break
-    d = float(w.travels[-1])
+windows = rp.run()  # step(d_B) period by period, each at the travel the last one's commands reach
 
 unsafe = 0
 for w in windows:
@@ -160,14 +154,7 @@ the notebook is checked.
 import time
 
 nlp_solve = [solve(problem.known_from_start(), "nlp").timings["solve_s"] for _ in range(3)]
-rp_t = Replanner(problem)  # the default 50 ms cap per window
-wt, d = [], 0.0
-while True:
-    w = rp_t.step(d)
-    wt.append(w)
-    if w.status in ("stop", "done"):
-        break
-    d = float(w.travels[-1])
+wt = Replanner(problem).run()  # the default 50 ms cap per window
 solve_ms = np.array([1e3 * w.solve_time_s for w in wt if w.replanned])
 step_ms = np.array([1e3 * w.step_time_s for w in wt])
 print(f"re-optimisation per window: median {np.median(solve_ms):.1f} ms, p99 {np.percentile(solve_ms, 99):.1f} ms, "

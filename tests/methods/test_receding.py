@@ -31,8 +31,10 @@ def cylinders():
 
 def _run(rp: Replanner, scene_updates=None, limit: int = 1000):
     """Step a replanner to the end; ``scene_updates``: ``{travel: events}`` passed at the
-    first step at or past that travel."""
-    pending = dict(scene_updates or {})
+    first step at or past that travel (without them: ``Replanner.run``)."""
+    if not scene_updates:
+        return rp.run()
+    pending = dict(scene_updates)
     d, windows = 0.0, []
     for _ in range(limit):
         update = None

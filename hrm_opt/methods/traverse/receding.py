@@ -713,6 +713,20 @@ class Replanner:
         self.windows.append(w)
         return w
 
+    def run(self, d_B: float = 0.0) -> list[Window]:
+        """Step from ``d_B`` [m] period by period, each step at the travel the previous
+        one's commands reach, until the base stops or the tip is at the path's end (the
+        problem's own events apply); returns the windows of these steps."""
+        windows = []
+        d = float(d_B)
+        while True:
+            current_deadline().check("running the receding-horizon loop")
+            w = self.step(d)
+            windows.append(w)
+            if w.status in ("stop", "done"):
+                return windows
+            d = float(w.travels[-1])
+
     # ------------------------------------------------------------------ summary
     def statistics(self) -> dict:
         """Counts and times of the steps so far (times in seconds)."""
@@ -745,13 +759,7 @@ def solve_receding(problem, options=None, seed: int = 0) -> PathPlan:
     with time_budget(opts.time_limit):
         try:
             rp = Replanner(problem, opts, seed)
-            d = 0.0
-            while True:
-                current_deadline().check("running the receding-horizon loop")
-                w = rp.step(d)
-                if w.status in ("stop", "done"):
-                    break
-                d = float(w.travels[-1])
+            w = rp.run()[-1]
         except TimeLimitReached as exc:
             return PathPlan(None, Status.FAILED, f"receding: {exc}",
                             solve_time_s=time.perf_counter() - t0,
