@@ -132,6 +132,12 @@ def _digits_unit(token: str) -> float:
     return 10.0 ** (exp - places)
 
 
+def _masked(text: str) -> str:
+    """The text with every number masked and runs of spaces collapsed, so that a number
+    printed one digit wider (padded to a column) leaves the shape unchanged."""
+    return re.sub(r"[ \t]+", " ", _NUMBER.sub("#", text))
+
+
 def compare(stored, fresh, name: str = "") -> list[str]:
     """Differences between a stored notebook and a fresh execution (empty when current)."""
     out = []
@@ -151,7 +157,7 @@ def compare(stored, fresh, name: str = "") -> list[str]:
         if fa != fb:
             out.append(f"{where}: {fa} figure(s) stored, {fb} now")
         sa, sb = "\n".join(ta), "\n".join(tb)
-        if _NUMBER.sub("#", sa) != _NUMBER.sub("#", sb):
+        if _masked(sa) != _masked(sb):
             out.append(f"{where}: the output text changed:\n--- stored\n{sa}\n--- now\n{sb}")
             continue
         if "timings" in a.metadata.get("tags", []):

@@ -73,6 +73,9 @@ def test_the_comparison_catches_a_changed_number_a_lost_figure_and_skips_timings
     tagged = copy.deepcopy(stored)
     tagged.cells[k].metadata["tags"] = ["timings"]
     assert MK.compare(tagged, moved) == []
+    # a run time one digit wider in a padded column (" 988" -> "1315") is still a run time
+    assert MK._masked("  nlp   988 (526-14140)") == MK._masked("  nlp  1315 (561-14751)")
+    assert MK._masked("a 1 b") != MK._masked("a 1 c")
     lost = copy.deepcopy(stored)
     f = next(i for i, c in enumerate(lost.cells) if MK._texts(c.get("outputs", []))[1])
     lost.cells[f].outputs = [
