@@ -372,6 +372,7 @@ class CornerClearance:
 
 
 _BLOCK = 128
+_BATCH = 16  # corners per call of SceneClearance.corners' mapped functions
 
 
 @dataclass(frozen=True)
@@ -589,29 +590,62 @@ class SceneClearance:
             self._slots.append((cls, n, ids))
             self._thetas.append(theta)
             self._analytic += ids + [-1] * (n - len(ids))
+        # the broad phase of :meth:`corner`'s ``cutoff``: the analytic obstacles' boxes
+        ids = [j for j, o in enumerate(scene.obstacles) if o.analytic]
+        self._box_ids = np.array(ids, dtype=int)
+        self._box_lo = scene.aabb_lower[ids] if ids else np.zeros((0, 3))
+        self._box_hi = scene.aabb_upper[ids] if ids else np.zeros((0, 3))
 
     def build(self) -> SceneClearance:
         """Build the numeric functions now (else on first use); returns ``self``."""
-        self._fused(self.mid)
-        self._fused(self.end)
+        for cc in (self.mid, self.end):
+            self._fused(cc)
+            cc.sample  # noqa: B018 - the broad phase's functions (``cutoff``)
+            for cls, _, _ in self._slots:
+                self._pieces(cc, cls)
         return self
 
-    def corner(self, t_prev, t_corner, t_next, last: bool = False, threshold: float = 0.0):
+    def corner(
+        self,
+        t_prev,
+        t_corner,
+        t_next,
+        last: bool = False,
+        threshold: float = 0.0,
+        cutoff: float | None = None,
+    ):
         """Clearance of one corner's 3DSE from the nearest obstacle (:class:`CornerValue`).
 
-        ``last``: the path's last corner, whose outgoing link is sampled too (up to the
-        next node, ``f = 1``). Meshes are refined until ``threshold`` [m] is proven (or
-        the finest level is reached).
+        Parameters
+        ----------
+        t_prev, t_corner, t_next : (3,) array_like
+            The corner's nodes [m].
+        last : bool
+            The path's last corner, whose outgoing link is sampled too (up to the next
+            node, ``f = 1``).
+        threshold : float
+            Meshes are refined until this clearance [m] is proven (or the finest level is
+            reached).
+        cutoff : float, optional
+            Broad phase [m]: an analytic obstacle whose bounding box is so far from the
+            samples that none of its pieces can be below ``cutoff`` is not evaluated. The
+            value is then the same as without it wherever it is below ``cutoff``, and a
+            lower bound of the clearance (at least ``cutoff``) otherwise. Default: every
+            obstacle is evaluated.
         """
         self.calls += 1
         cc = self.end if last else self.mid
         args = [t_prev, t_corner, t_next] + ([1.0] if last else [])
-        Q, rho, V = self._fused(cc)(*args, self.r, *self._thetas)
-        V = V.reshape(cc.K, -1)
-        best = CornerValue(math.inf, None, -1)
-        if V.size:
-            k, s = np.unravel_index(int(np.argmin(V)), V.shape)
-            best = CornerValue(float(V[k, s]), Q[k], int(self._analytic[s]))
+        if cutoff is None:
+            Q, rho, V = self._fused(cc)(*args, self.r, *self._thetas)
+            V = V.reshape(cc.K, -1)
+            best = CornerValue(math.inf, None, -1)
+            if V.size:
+                k, s = np.unravel_index(int(np.argmin(V)), V.shape)
+                best = CornerValue(float(V[k, s]), Q[k], int(self._analytic[s]))
+        else:
+            Q, rho = cc.sample(*args)
+            best = self._near(cc, Q, float(rho[0]), float(cutoff))
         if self._meshes:
             lo, hi = Q.min(axis=0), Q.max(axis=0)
             near = self.scene.nearby_aabb(lo, hi, self.r + self.reach)
@@ -629,6 +663,115 @@ class SceneClearance:
                 if value < best.value:
                     best = CornerValue(value, point, int(j))
         return best
+
+    def _near(self, cc: CornerClearance, Q: np.ndarray, rho: float, cutoff: float) -> CornerValue:
+        """The analytic obstacles' part of :meth:`corner` with a broad phase.
+
+        An obstacle's pieces are ``sd(x_k) - d_w - rho`` and ``sd(x_k)`` is at least the
+        distance from the samples' box to the obstacle's box (the smooth signed
+        distances never undercut the true ones), so that distance minus ``d_w + rho``
+        bounds its smallest piece from below; only obstacles whose bound is below
+        ``cutoff`` are evaluated, by the same piece functions as the fused call."""
+        if not len(self._box_ids):
+            return CornerValue(math.inf, None, -1)
+        lo, hi = Q.min(axis=0), Q.max(axis=0)
+        gap = np.maximum(np.maximum(self._box_lo - hi, lo - self._box_hi), 0.0)
+        bound = np.sqrt(np.sum(gap * gap, axis=1)) - self.r - rho
+        near = bound < cutoff
+        best = CornerValue(math.inf, None, -1)
+        if not np.all(near):  # the skipped ones: their bound (at least ``cutoff``)
+            i = int(np.argmin(np.where(near, np.inf, bound)))
+            box = np.clip(Q, self._box_lo[i], self._box_hi[i])
+            k = int(np.argmin(np.sum((Q - box) ** 2, axis=1)))
+            best = CornerValue(float(bound[i]), Q[k], int(self._box_ids[i]))
+        obstacles = self.scene.obstacles
+        for i in np.flatnonzero(near):
+            j = int(self._box_ids[i])
+            obs = obstacles[j]
+            V = self._pieces(cc, type(obs))(Q, rho, self.r, obs.params())[0]
+            k = int(np.argmin(V))
+            if V[k] < best.value:
+                best = CornerValue(float(V[k]), Q[k], j)
+        return best
+
+    def corners(self, t_prev, t_corner, t_next, cutoff: float) -> np.ndarray:
+        """Clearances of many (not last) corners at once, with :meth:`corner`'s broad
+        phase: the same values wherever they are below ``cutoff``, lower bounds of at least
+        ``cutoff`` elsewhere [m].
+
+        Parameters
+        ----------
+        t_prev, t_corner, t_next : (N, 3) array_like
+            The corners' nodes [m].
+        cutoff : float
+            [m].
+
+        Returns
+        -------
+        (N,) array
+            [m]. The analytic obstacles are evaluated in blocks of :data:`_BATCH`
+            corners by the mapped sample and piece functions; meshes (if any) corner by
+            corner by :meth:`corner`, refined until ``cutoff`` is proven.
+        """
+        T = [np.asarray(t, dtype=float).reshape(-1, 3) for t in (t_prev, t_corner, t_next)]
+        n = len(T[0])
+        self.calls += n
+        out = np.full(n, math.inf)
+        cc = self.mid
+        if len(self._box_ids):
+            for s in range(0, n, _BATCH):
+                out[s : s + _BATCH] = self._batch(cc, [t[s : s + _BATCH] for t in T], cutoff)
+        if self._meshes:
+            self.calls -= n
+            for i in range(n):
+                v = self.corner(T[0][i], T[1][i], T[2][i], threshold=cutoff, cutoff=cutoff)
+                out[i] = min(out[i], v.value)
+        return out
+
+    def _batch(self, cc: CornerClearance, T, cutoff: float) -> np.ndarray:
+        """:meth:`corners` of up to :data:`_BATCH` corners against the analytic obstacles."""
+        n, B, K = len(T[0]), _BATCH, cc.K
+        args = [np.vstack([t, np.repeat(t[-1:], B - n, axis=0)]).T for t in T]  # (3, B)
+        sample = cc.evaluator(("sample_map", B), lambda: cc.sample.function.map(B))
+        Q, rho_b = sample(*args)
+        Qn = Q.reshape(K, B, 3)[:, :n]
+        rho = rho_b.reshape(-1)[:n]
+        lo, hi = Qn.min(axis=0), Qn.max(axis=0)  # (n, 3) boxes of each corner's samples
+        gap = np.maximum(
+            np.maximum(self._box_lo[None] - hi[:, None], lo[:, None] - self._box_hi[None]), 0.0
+        )
+        bound = np.sqrt(np.sum(gap * gap, axis=2)) - self.r - rho[:, None]  # (n, obstacles)
+        near = bound < cutoff
+        out = np.where(near, np.inf, bound).min(axis=1)
+        obstacles = self.scene.obstacles
+        by_type: dict = {}
+        for i in np.flatnonzero(near.any(axis=0)):
+            j = int(self._box_ids[i])
+            by_type.setdefault(type(obstacles[j]), []).append(j)
+        for cls, ids in by_type.items():
+            slots = slot_count(len(ids))
+            theta = np.tile(cls.far_params()[:, None], (1, slots))
+            for k, j in enumerate(ids):
+                theta[:, k] = obstacles[j].params()
+            V = self._pieces_map(cc, cls, slots)(Q, rho_b, self.r, theta)[0]
+            V = V.reshape(K, B, slots)[:, :n]
+            out = np.minimum(out, V.min(axis=(0, 2)))
+        return out
+
+    def _pieces_map(self, cc: CornerClearance, cls, slots: int) -> Evaluator:
+        """:meth:`CornerClearance.pieces` of ``slots`` obstacles of a type at each of
+        :data:`_BATCH` corners: ``(Q (K, 3 B), rho (1, B), m, theta (P, slots)) ->
+        (K, B slots)``."""
+
+        def build():
+            per_slot = cc.pieces(cls).map(slots, [True, True, True, False], [False])
+            return per_slot.map(_BATCH, [False, False, True, True], [False])
+
+        return cc.evaluator(("pieces_map", cls.__name__, slots, _BATCH), build)
+
+    def _pieces(self, cc: CornerClearance, cls) -> Evaluator:
+        """:meth:`CornerClearance.pieces` of an obstacle type, as numbers."""
+        return cc.evaluator(("pieces", cls.__name__), lambda: cc.pieces(cls))
 
     def _fused(self, cc: CornerClearance) -> Evaluator:
         """``(nodes[, f], m, theta_1 .. theta_T) -> [Q, rho, pieces (K, slots)]``: the

@@ -26,6 +26,8 @@ from hrm_opt.exceptions import BadInputError
 __all__ = [
     "NodePath",
     "discretize",
+    "march_nodes",
+    "march_nodes_batch",
     "polyline_length",
     "resample_polyline",
     "SlidingWindow",
@@ -51,11 +53,14 @@ def resample_polyline(points, spacing: float) -> np.ndarray:
 
 
 def deflection_angles(nodes) -> np.ndarray:
-    """Deflection ``alpha_i`` at every interior node of a polyline, eq. (13), [rad]."""
-    d = np.diff(np.asarray(nodes, dtype=float), axis=0)
-    n = np.linalg.norm(d, axis=1)
-    d = d / np.where(n > 0, n, 1.0)[:, None]
-    return np.arccos(np.clip(np.sum(d[:-1] * d[1:], axis=1), -1.0, 1.0))
+    """Deflection ``alpha_i`` at every interior node of a polyline, eq. (13), [rad].
+
+    ``nodes`` is ``(n, 3)``, or a stack ``(..., n, 3)`` of polylines (angles ``(..., n - 2)``,
+    each computed exactly as for its polyline alone)."""
+    d = np.diff(np.asarray(nodes, dtype=float), axis=-2)
+    n = np.linalg.norm(d, axis=-1)
+    d = d / np.where(n > 0, n, 1.0)[..., None]
+    return np.arccos(np.clip(np.sum(d[..., :-1, :] * d[..., 1:, :], axis=-1), -1.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -126,6 +131,118 @@ def _first_hit(center, a, b, radius, t_min=0.0):
     return None
 
 
+def march_nodes(curve: np.ndarray, link_length: float, limit: int) -> tuple[list, bool]:
+    """The sphere-polyline march of :func:`discretize`, stopped after ``limit`` nodes.
+
+    Parameters
+    ----------
+    curve : (m, 3) array
+        Polyline [m] (checked by the caller).
+    link_length : float
+        ``L_D`` [m].
+    limit : int
+        Most nodes to produce (``T_0`` included).
+
+    Returns
+    -------
+    nodes : list of (3,) arrays
+        The first nodes of the march, exactly as :func:`discretize` finds them (before
+        its last node towards the end) [m].
+    done : bool
+        Whether the march reached the curve's end within ``limit`` nodes.
+    """
+    c, L = curve, float(link_length)
+    nodes = [c[0].copy()]
+    seg, t = 0, 0.0
+    while len(nodes) < limit:
+        center = nodes[-1]
+        hit = None
+        s, t0 = seg, t
+        while s < len(c) - 1:
+            tt = _first_hit(center, c[s], c[s + 1], L, t0)
+            if tt is not None and np.linalg.norm(c[s] + tt * (c[s + 1] - c[s]) - center) > 0.5 * L:
+                hit = (s, tt)
+                break
+            s, t0 = s + 1, 0.0
+        if hit is None:
+            return nodes, True
+        seg, t = hit
+        nodes.append(c[seg] + t * (c[seg + 1] - c[seg]))
+    return nodes, False
+
+
+def march_nodes_batch(curves: np.ndarray, link_length: float, limit: int):
+    """:func:`march_nodes` of many polylines of the same point count at once.
+
+    Parameters
+    ----------
+    curves : (S, m, 3) array
+        ``S`` polylines [m].
+    link_length : float
+        ``L_D`` [m].
+    limit : int
+        Most nodes per polyline (``T_0`` included).
+
+    Returns
+    -------
+    nodes : (S, limit, 3) array
+        Each polyline's first nodes, as :func:`march_nodes` finds them (to rounding);
+        ``nan`` beyond ``count`` [m].
+    count : (S,) int array
+        Nodes found per polyline.
+    """
+    P = np.asarray(curves, dtype=float)
+    S, m = P.shape[:2]
+    L = float(link_length)
+    nodes = np.full((S, limit, 3), np.nan)
+    nodes[:, 0] = P[:, 0]
+    seg, t = np.zeros(S, dtype=int), np.zeros(S)
+    count = np.ones(S, dtype=int)
+    active = np.ones(S, dtype=bool)
+    for i in range(1, limit):
+        center = nodes[:, i - 1]
+        s_cur, t0 = seg.copy(), t.copy()
+        idx = np.flatnonzero(active)
+        while len(idx):
+            sc = s_cur[idx]
+            end = sc >= m - 1
+            active[idx[end]] = False  # the march reached the end of the polyline
+            idx, sc = idx[~end], sc[~end]
+            if not len(idx):
+                break
+            a, b = P[idx, sc], P[idx, sc + 1]
+            tt = _first_hit_batch(center[idx], a, b, L, t0[idx])
+            pt = a + tt[:, None] * (b - a)
+            ok = np.isfinite(tt)
+            ok[ok] = np.linalg.norm(pt[ok] - center[idx[ok]], axis=1) > 0.5 * L
+            hit = idx[ok]
+            seg[hit], t[hit], nodes[hit, i] = sc[ok], tt[ok], pt[ok]
+            count[hit] += 1
+            idx = idx[~ok]
+            s_cur[idx] += 1
+            t0[idx] = 0.0
+    return nodes, count
+
+
+def _first_hit_batch(center, a, b, radius, t_min):
+    """:func:`_first_hit` of ``(n, 3)`` rows at once (``nan`` for no hit)."""
+    e = b - a
+    ee = np.sum(e * e, axis=1)
+    w = a - center
+    bq = np.sum(w * e, axis=1)
+    cq = np.sum(w * w, axis=1) - radius * radius
+    disc = bq * bq - ee * cq
+    valid = (ee >= 1e-24) & (disc >= 0)
+    sq = np.sqrt(np.where(valid, disc, 0.0))
+    ee = np.where(valid, ee, 1.0)
+    out = np.full(len(e), np.nan)
+    for tt in ((-bq + sq) / ee, (-bq - sq) / ee):  # the smaller root wins: written last
+        ok = valid & (tt >= t_min - 1e-12) & (tt >= -1e-12) & (tt <= 1 + 1e-12)
+        ok &= np.sum((w + tt[:, None] * e) * e, axis=1) >= -1e-12
+        out = np.where(ok, np.clip(tt, 0.0, 1.0), out)
+    return out
+
+
 def discretize(curve, link_length: float, end=None, max_nodes: int = 10_000) -> NodePath:
     """Nodes on a reference curve ``L_D`` apart, eq. (12).
 
@@ -155,24 +272,9 @@ def discretize(curve, link_length: float, end=None, max_nodes: int = 10_000) -> 
     if not (math.isfinite(link_length) and link_length > 0):
         raise BadInputError(f"link length must be positive, got {link_length}")
     target = c[-1] if end is None else np.asarray(end, dtype=float)
-    nodes = [c[0].copy()]
-    seg, t = 0, 0.0
     L = float(link_length)
-    while len(nodes) <= max_nodes:
-        center = nodes[-1]
-        hit = None
-        s, t0 = seg, t
-        while s < len(c) - 1:
-            tt = _first_hit(center, c[s], c[s + 1], L, t0)
-            if tt is not None and np.linalg.norm(c[s] + tt * (c[s + 1] - c[s]) - center) > 0.5 * L:
-                hit = (s, tt)
-                break
-            s, t0 = s + 1, 0.0
-        if hit is None:
-            break
-        seg, t = hit
-        nodes.append(c[seg] + t * (c[seg + 1] - c[seg]))
-    else:
+    nodes, done = march_nodes(c, L, max_nodes + 1)
+    if not done:
         raise BadInputError(f"reference needs more than {max_nodes} nodes")
     # the end lies within L of the last node: one more link through it
     last = nodes[-1]

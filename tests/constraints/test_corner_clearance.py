@@ -217,3 +217,31 @@ def test_the_last_corner_samples_its_final_link_position():
     _, rho = cc.sample(tp, tc, tn, f)
     pieces = np.asarray(cc.pieces(ball)(Q, float(rho[0]), R, ball.params()), dtype=float).ravel()
     assert pieces.min() <= 0.005 + 1e-9  # the row sees the 5 mm (up to rho below it)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), cutoff=st.sampled_from([0.0, 0.002, 0.05]), mesh=st.booleans())
+def test_the_broad_phase_keeps_every_clearance_below_the_cutoff(seed, cutoff, mesh):
+    """corner(cutoff=) and corners() (the geometric method's fast paths) against corner()
+    evaluating every obstacle: the same value wherever it is below the cutoff, a lower
+    bound of at least the cutoff elsewhere."""
+    rng = np.random.default_rng(seed)
+    obstacles = [
+        Cylinder.make(f"c{i}", rng.uniform(-0.3, 0.3, 3), [0, 0, 1], 0.03, 0.3) for i in range(5)
+    ]
+    obstacles += [Sphere.make("s", rng.uniform(-0.3, 0.3, 3), 0.05)]
+    obstacles += [Box.make("b", rng.uniform(-0.3, 0.3, 3), [0.1, 0.05, 0.08])]
+    if mesh:
+        obstacles.append(_as_mesh(Sphere.make("m", rng.uniform(-0.3, 0.3, 3), 0.05)))
+    sc = SceneClearance(Scene(obstacles), L, R)
+    corners = [_corner(rng.uniform(0.1, 1.2), rng)[0] for _ in range(20)]
+    T = np.array(corners)  # (20, 3, 3)
+    batch = sc.corners(T[:, 0], T[:, 1], T[:, 2], cutoff)
+    for i, nodes in enumerate(corners):
+        full = sc.corner(*nodes, threshold=cutoff).value
+        fast = sc.corner(*nodes, threshold=cutoff, cutoff=cutoff).value
+        for got in (fast, batch[i]):
+            if full < cutoff:
+                assert got == full
+            else:  # (a box's own bounding box bounds it to rounding)
+                assert cutoff <= got <= full + 1e-12

@@ -15,6 +15,8 @@ from hrm_opt.geometry.tracking import (
     SlidingWindow,
     deflection_angles,
     discretize,
+    march_nodes,
+    march_nodes_batch,
 )
 
 
@@ -165,3 +167,38 @@ def test_a_base_stopping_on_a_vertex_needs_no_segment_beyond(hrm18):
     bent[2:] += [0.0, 0.01, 0.0]
     with pytest.raises(BadInputError, match="T_1 is 0.01 m off the line"):
         SlidingWindow(hrm18, NodePath(bent, L, 1.0)).check_base_line()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.floats(0.05, 0.3),
+    st.lists(st.lists(SEGMENT, min_size=3, max_size=3), min_size=1, max_size=6),
+    st.integers(2, 6),
+)
+def test_the_batched_march_finds_the_nodes_of_the_march(link_length, polylines, limit):
+    """march_nodes_batch (the geometric method's vectorised candidates) against
+    march_nodes (what discretize uses), polyline by polyline: the same number of nodes and
+    the same nodes."""
+    curves = []
+    for segments in polylines:
+        steps = [
+            d * np.array([math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)])
+            for d, th, ph in segments
+        ]
+        curves.append(np.vstack([np.zeros(3), np.cumsum(steps, axis=0)]))
+    nodes, count = march_nodes_batch(np.array(curves), link_length, limit)
+    for i, curve in enumerate(curves):
+        ref, _ = march_nodes(curve, link_length, limit)
+        assert count[i] == len(ref)
+        np.testing.assert_allclose(nodes[i, : count[i]], np.array(ref), rtol=0, atol=1e-12)
+        assert np.all(np.isnan(nodes[i, count[i] :]))
+
+
+def test_deflection_angles_of_a_stack_are_those_of_each_polyline():
+    rng = np.random.default_rng(3)
+    stack = rng.normal(size=(4, 3, 6, 3))
+    got = deflection_angles(stack)
+    assert got.shape == (4, 3, 4)
+    for i in range(4):
+        for j in range(3):
+            assert np.array_equal(got[i, j], deflection_angles(stack[i, j]))

@@ -32,7 +32,12 @@ Deviations from the printed pseudo-code, all in the direction of its evident int
   by half the sample gap; meshes by the smooth form of the 3DSE over their refined
   surface. It accounts for the link radius exactly as the links' capsules do.
 
-Geometric and fast, as the paper claims: no optimisation, only envelope tests.
+Geometric and fast, as the paper claims: no optimisation, only envelope tests. The
+rotation search of one side is vectorised (:class:`_SideSearch`): every step's rotated node
+and every variant's first re-discretised nodes and bends at once, the corner clearances
+in blocks with a broad phase, taken in the printed order; only the candidate kept is
+re-discretised to the goal. It keeps the very candidate the printed step-by-step loop
+keeps (a test runs both).
 """
 
 from __future__ import annotations
@@ -45,7 +50,12 @@ import numpy as np
 
 from hrm_opt.constants import GEOMETRIC_MARGIN
 from hrm_opt.constraints.corner_clearance import SceneClearance
-from hrm_opt.geometry.tracking import NodePath, deflection_angles, discretize
+from hrm_opt.geometry.tracking import (
+    NodePath,
+    deflection_angles,
+    discretize,
+    march_nodes_batch,
+)
 from hrm_opt.methods.base import PathPlan
 from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.methods.options import as_options
@@ -101,19 +111,29 @@ def _corner_nodes(nodes, c, virtual):
     return prev, nodes[c], nodes[c + 1]
 
 
-def _retail(head, tail_targets, L, goal):
-    """Nodes after ``head`` along the polyline ``head[-1] -> tail_targets -> goal``.
+def _retail_curve(head, tail_targets, goal):
+    """The polyline ``head[-1] -> tail_targets -> goal`` the nodes after ``head`` follow
+    (repeated points dropped).
 
     The path's last node ``T_k`` lies beyond the goal (the tip stops on the last link), so
     it is not a target: the polyline ends at the goal.
     """
     curve = np.vstack([head[-1:], tail_targets[:-1], goal[None]])
     keep = np.concatenate([[True], np.linalg.norm(np.diff(curve, axis=0), axis=1) > 1e-12])
-    curve = curve[keep]
+    return curve[keep]
+
+
+def _retail(head, curve, L, goal):
+    """The candidate path: ``head``, then the nodes re-discretised along ``curve``
+    (:func:`_retail_curve`)."""
     if len(curve) < 2:
         return NodePath(np.array(head), L, 1.0)
     tail = discretize(curve, L, end=goal)
     return NodePath(np.vstack([head[:-1], tail.nodes]), L, tail.goal_fraction)
+
+
+_AHEAD = 4  # re-discretised nodes a candidate's batched test needs: T_m .. T_{m+3}
+# (its bends and corners read T_{m-2} .. T_{m+2}; a T_{m+3} shows that none is the last)
 
 
 def update_nodes(
@@ -154,8 +174,6 @@ def update_nodes(
     h = np.asarray(heading, dtype=float)
     virtual = path.nodes[0] - L * h
     margin = options.margin
-    step = math.radians(options.delta_theta_deg)
-    q = options.lookahead
     updates = 0
     cur = path
     c = 0
@@ -165,15 +183,12 @@ def update_nodes(
         if cc < 0 or cc >= len(nodes) - 1:
             return math.inf, None, -1
         v = checker.corner(
-            *_corner_nodes(nodes, cc, virtual), last=cc == len(nodes) - 2, threshold=margin
+            *_corner_nodes(nodes, cc, virtual),
+            last=cc == len(nodes) - 2,
+            threshold=margin,
+            cutoff=margin,
         )
         return v.value, v.point, v.obstacle
-
-    def bends_ok(nodes, lo, hi):
-        full = np.vstack([virtual, nodes])
-        bends = deflection_angles(full)  # at T_0 .. T_{k-1}
-        lo, hi = max(lo, 0), min(hi, len(bends) - 1)
-        return bool(np.all(bends[lo : hi + 1] <= max_bend + 1e-9))
 
     while c < cur.k:
         nodes = cur.nodes
@@ -216,50 +231,11 @@ def update_nodes(
         # outward first, then the other side, then the two normal directions
         axes = [axis, -axis, w, -w]
         accepted = None
+        search = _SideSearch(cur, c, moving, fixed, virtual, goal, max_bend, options, checker)
         for ax in axes:
-            for n_step in range(1, options.max_rotations + 1):
-                R = rotation_about(ax, n_step * step)
-                new_m = pivot + L * (R @ u)
-                head = np.array(list(nodes[:moving]) + [new_m])
-                # the corner behind the moved node depends on the rotation only: test it once
-                if moving - 1 >= 0 and moving - 1 < c:
-                    prev = virtual if moving - 1 == 0 else nodes[moving - 2]
-                    if (
-                        checker.corner(prev, nodes[moving - 1], new_m, threshold=margin).value
-                        < margin
-                    ):
-                        continue
-                # eq. (14): T_{m+1} on T'_m T_{m+q}; q grows until the candidate is clear,
-                # and the target may be shifted with T_m (the reference may graze)
-                shift = new_m - nodes[moving]
-                variants = [
-                    (qq, dx)
-                    for qq in range(q, q + options.lookahead_search + 1)
-                    for dx in (0.0, 1.0)
-                ]
-                for qq, dx in variants:
-                    target_idx = min(moving + qq, cur.k)
-                    if target_idx > moving:
-                        tail = nodes[target_idx:].copy()
-                        if dx and target_idx < cur.k:
-                            # shift the rest with T_m, fading out towards the goal
-                            fade = np.linspace(1.0, 0.0, len(tail))[:, None]
-                            tail = tail + dx * fade * shift
-                    else:
-                        tail = np.zeros((0, 3))
-                    cand = _retail(head, tail, L, goal)
-                    cn = cand.nodes
-                    if not bends_ok(cn, moving - 1, moving + 1):
-                        continue
-                    # the corner being fixed (and, if it is ahead of it, the moved one)
-                    if all(
-                        clear_at(cn, cc)[0] >= margin for cc in sorted({c, moving}) if 0 <= cc <= c
-                    ):
-                        accepted = cand
-                        break
-                if accepted is not None:
-                    break
-            if accepted is not None:
+            found = search.first(ax)
+            if found is not None:
+                accepted = search.candidate(ax, *found)
                 break
         updates += 1
         if accepted is None:
@@ -279,6 +255,146 @@ def update_nodes(
         cur = accepted
         c = max(moving - 1, 0)  # re-check from the corner that moved
     return cur, {"clear": True, "message": "", "updates": updates, "checks": checker.calls}
+
+
+class _SideSearch:
+    """The rotation search of one update on one side (one rotation axis), vectorised.
+
+    The printed rule tries rotation steps ``n = 1 .. I_m`` in turn and, for each, the
+    eq. (14) variants ``(q, shift)`` in turn, and keeps the first candidate whose bends
+    and 3DSEs pass. Here every step's rotated node, the first re-discretised nodes of
+    every variant (:func:`~hrm_opt.geometry.tracking.march_nodes_batch`) and their bends
+    are computed at once, and the corner clearances in blocks
+    (:meth:`~hrm_opt.constraints.corner_clearance.SceneClearance.corners`), in the printed
+    order, until the first candidate passes; that one is then built node by node
+    (:meth:`candidate`) exactly as the printed loop builds it. A candidate whose tail is
+    too short for the batched test (the path ends within ``T_{m+3}``) is tested that way
+    too."""
+
+    def __init__(self, path, c, moving, fixed, virtual, goal, max_bend, options, checker):
+        self.path, self.nodes, self.k = path, path.nodes, path.k
+        self.c, self.m = c, moving
+        self.virtual, self.goal = virtual, goal
+        self.max_bend, self.options, self.checker = max_bend, options, checker
+        self.L = path.link_length
+        self.margin = options.margin
+        self.step = math.radians(options.delta_theta_deg)
+        self.pivot = self.nodes[moving - 1]
+        u = self.nodes[moving] - self.pivot
+        self.u = u / np.linalg.norm(u)
+        q = options.lookahead
+        self.variants = [
+            (qq, dx) for qq in range(q, q + options.lookahead_search + 1) for dx in (0.0, 1.0)
+        ]
+
+    def rotated(self, ax, n_step: int) -> np.ndarray:
+        """``T'_m``: ``T_m`` rotated by ``n_step`` steps about ``ax`` through ``T_{m-1}``."""
+        return self.pivot + self.L * (rotation_about(ax, n_step * self.step) @ self.u)
+
+    def tail(self, qq: int, dx: float, shift: np.ndarray) -> np.ndarray:
+        """The eq. (14) targets ``T_{m+q}, ...`` of a variant, shifted with ``T_m`` by
+        ``dx`` (fading out towards the goal); ``shift`` ``(3,)`` or a stack ``(S, 3)``."""
+        nodes, m, k = self.nodes, self.m, self.k
+        target_idx = min(m + qq, k)
+        if target_idx <= m:
+            return np.zeros(shift.shape[:-1] + (0, 3))
+        tail = np.broadcast_to(nodes[target_idx:], shift.shape[:-1] + nodes[target_idx:].shape)
+        if dx and target_idx < k:
+            fade = np.linspace(1.0, 0.0, tail.shape[-2])[:, None]
+            return tail + dx * fade * shift[..., None, :]
+        return tail.copy()
+
+    def candidate(self, ax, n_step: int, v: int) -> NodePath:
+        """The candidate of step ``n_step`` and variant ``v``, re-discretised to the goal."""
+        head = np.array(list(self.nodes[: self.m]) + [self.rotated(ax, n_step)])
+        qq, dx = self.variants[v]
+        curve = _retail_curve(head, self.tail(qq, dx, head[-1] - self.nodes[self.m]), self.goal)
+        return _retail(head, curve, self.L, self.goal)
+
+    def _bends_ok(self, cn) -> np.ndarray:
+        """Bends at ``T_{m-1}, T_m, T_{m+1}`` within the limit, for candidates given by
+        their nodes ``T_{m-2} .. T_{m+2}`` ``(..., 5, 3)`` (``T_{-1}`` the virtual node)."""
+        return np.all(deflection_angles(cn) <= self.max_bend + 1e-9, axis=-1)
+
+    def _passes(self, cand: NodePath) -> bool:
+        """The printed test of one whole candidate (bends, then its corners' 3DSEs)."""
+        m, c, margin = self.m, self.c, self.margin
+        full = np.vstack([self.virtual, cand.nodes])
+        bends = deflection_angles(full)
+        lo, hi = max(m - 1, 0), min(m + 1, len(bends) - 1)
+        if not np.all(bends[lo : hi + 1] <= self.max_bend + 1e-9):
+            return False
+        for cc in sorted({c, m}):
+            if 0 <= cc <= c and cc < len(cand.nodes) - 1:
+                t = (self.virtual if cc == 0 else cand.nodes[cc - 1], *cand.nodes[cc : cc + 2])
+                v = self.checker.corner(*t, last=cc == len(cand.nodes) - 2, threshold=margin,
+                                        cutoff=margin)  # fmt: skip
+                if v.value < margin:
+                    return False
+        return True
+
+    def first(self, ax):
+        """``(n_step, v)`` of the first candidate on this side that passes, or None."""
+        nodes, m, c, L, margin = self.nodes, self.m, self.c, self.L, self.margin
+        S, V = self.options.max_rotations, len(self.variants)
+        new_m = np.array([self.rotated(ax, n) for n in range(1, S + 1)])  # (S, 3)
+        alive = np.ones(S, dtype=bool)
+        if 0 <= m - 1 < c:  # the corner behind T'_m depends on the rotation only
+            prev = self.virtual if m == 1 else nodes[m - 2]
+            behind = self.checker.corners(
+                np.broadcast_to(prev, (S, 3)), np.broadcast_to(nodes[m - 1], (S, 3)), new_m, margin
+            )
+            alive = behind >= margin
+        if not alive.any():
+            return None
+        before = self.virtual if m == 1 else nodes[m - 2]
+        shift = new_m - nodes[m]
+        # per variant: the test's nodes T_{m-2} .. T_{m+2}, whether it is batched
+        rows = np.empty((S, V, 5, 3))
+        rows[:, :, 0], rows[:, :, 1], rows[:, :, 2] = before, nodes[m - 1], new_m[:, None]
+        batched = np.zeros((S, V), dtype=bool)
+        for v, (qq, dx) in enumerate(self.variants):
+            tail = self.tail(qq, dx, shift)  # (S, T, 3)
+            curve = np.concatenate(
+                [new_m[:, None], tail[:, :-1], np.broadcast_to(self.goal, (S, 1, 3))], axis=1
+            )
+            seg = np.linalg.norm(np.diff(curve, axis=1), axis=2)
+            ahead, count = march_nodes_batch(curve, L, _AHEAD)
+            batched[:, v] = (count == _AHEAD) & np.all(seg > 1e-12, axis=1)
+            rows[:, v, 3:] = ahead[:, 1:3]
+        ok = alive[:, None] & np.where(batched, self._bends_ok(rows), True)
+        # the corner being fixed: T_c = T'_m (c = m), or T_c = T_{m-1} (the straight entry)
+        corner = rows[:, :, 1:4] if c == m else rows[:, :, 0:3]
+        pending: list = []
+
+        def flush():
+            if not pending:
+                return None
+            cells = np.array(pending)
+            t = corner[cells[:, 0], cells[:, 1]]
+            clear = self.checker.corners(t[:, 0], t[:, 1], t[:, 2], margin) >= margin
+            pending.clear()
+            if clear.any():
+                s, v = cells[int(np.argmax(clear))]
+                return int(s) + 1, int(v)
+            return None
+
+        for s, v in zip(*np.nonzero(ok), strict=True):  # in the printed order
+            if batched[s, v]:
+                pending.append((s, v))
+                if len(pending) < _CORNER_BLOCK:
+                    continue
+                found = flush()
+            else:
+                found = flush()
+                if found is None and self._passes(self.candidate(ax, int(s) + 1, int(v))):
+                    found = int(s) + 1, int(v)
+            if found is not None:
+                return found
+        return flush()
+
+
+_CORNER_BLOCK = 16  # candidates whose corner is tested per call
 
 
 def get_checker(problem) -> SceneClearance:
