@@ -141,7 +141,7 @@ def register_method(
     Parameters
     ----------
     name : str
-        Identifier-like name (letters, digits, ``_``, ``-``).
+        Identifier-like name (letters, digits, ``_``, ``-``, ``+``).
     kind : str
         One of :data:`KINDS`.
     options : type
@@ -165,7 +165,7 @@ def register_method(
     """
     import dataclasses
 
-    if not name or not all(c.isalnum() or c in "_-" for c in name):
+    if not name or not all(c.isalnum() or c in "_-+" for c in name):
         raise BadInputError(f"invalid method name {name!r}", field="name")
     if kind not in KINDS:
         raise BadInputError(f"unknown kind {kind!r}; valid: {', '.join(KINDS)}", field="kind")

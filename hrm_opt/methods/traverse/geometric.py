@@ -65,7 +65,13 @@ from hrm_opt.ranges import MAX_MARGIN, check_ranges, option
 from hrm_opt.result import Status
 from hrm_opt.robot.model import rotation_about
 
-__all__ = ["GeometricOptions", "solve_geometric", "update_nodes"]
+__all__ = [
+    "GeometricOptions",
+    "GeometricPlusOptions",
+    "solve_geometric",
+    "solve_geometric_plus",
+    "update_nodes",
+]
 
 
 @dataclass(frozen=True)
@@ -92,6 +98,17 @@ class GeometricOptions:
     lookahead_search : int
         If the segment towards ``T_{c+q}`` does not clear the corner, ``q+1 .. q+this``
         are tried too. Default 3; range [0, 100].
+    backtrack : int
+        When no rotation of the node clears a corner, rotate up to this many nodes before
+        it instead, one at a time, nearest first (``geometric+``). Default 0, the
+        printed rule; range [0, 100].
+    reference_clearance : float or None
+        The planned reference keeps ``d_w`` plus this from the obstacles [m]. Default
+        None: no clearance at all (the printed rule, no inflation); range [0, 1] m.
+    restarts : int
+        When Algorithm 1 fails, plan the reference again with other seeds and run it
+        again, up to this many times (planned references only). Default 0; range
+        [0, 100].
     """
 
     delta_theta_deg: float = option(2.0, gt=0.0, le=30.0, unit="deg")
@@ -101,9 +118,29 @@ class GeometricOptions:
     max_updates: int = option(200, ge=1, le=100000)
     slack_links: int = option(1, ge=0, le=100)
     lookahead_search: int = option(3, ge=0, le=100)
+    backtrack: int = option(0, ge=0, le=100)
+    reference_clearance: float | None = option(None, ge=0.0, le=MAX_MARGIN, unit="m", kind=float)
+    restarts: int = option(0, ge=0, le=100)
 
     def __post_init__(self) -> None:
         check_ranges(self)
+
+
+def _axes(nodes, moving, p_obs):
+    """Rotation axes of ``T_moving`` about ``T_{moving-1}``: outward from the obstacle
+    point ``p_obs`` first, then the other side, then the two directions normal to that
+    plane (a 3D path may need to go over or under)."""
+    pivot = nodes[moving - 1]
+    u = nodes[moving] - pivot
+    u /= np.linalg.norm(u)
+    w = nodes[moving] - p_obs
+    w = w - (w @ u) * u
+    if np.linalg.norm(w) < 1e-9:
+        w = np.cross(u, [0.0, 0.0, 1.0])
+    w /= np.linalg.norm(w)
+    axis = np.cross(u, w)
+    axis /= np.linalg.norm(axis)
+    return [axis, -axis, w, -w]
 
 
 def _corner_nodes(nodes, c, virtual):
@@ -218,24 +255,16 @@ def update_nodes(
             }
         # the node to rotate and its pivot (T_0 and the straight entry cannot move)
         moving = c if c > fixed else fixed + 1
-        pivot = nodes[moving - 1]
-        u = nodes[moving] - pivot
-        u /= np.linalg.norm(u)
-        w = nodes[moving] - p_obs
-        w = w - (w @ u) * u
-        if np.linalg.norm(w) < 1e-9:
-            w = np.cross(u, [0.0, 0.0, 1.0])
-        w /= np.linalg.norm(w)
-        axis = np.cross(u, w)
-        axis /= np.linalg.norm(axis)
-        # outward first, then the other side, then the two normal directions
-        axes = [axis, -axis, w, -w]
         accepted = None
-        search = _SideSearch(cur, c, moving, fixed, virtual, goal, max_bend, options, checker)
-        for ax in axes:
-            found = search.first(ax)
-            if found is not None:
-                accepted = search.candidate(ax, *found)
+        for mv in range(moving, max(moving - options.backtrack, fixed + 1) - 1, -1):
+            search = _SideSearch(cur, c, mv, fixed, virtual, goal, max_bend, options, checker)
+            for ax in _axes(nodes, mv, p_obs):
+                found = search.first(ax)
+                if found is not None:
+                    accepted = search.candidate(ax, *found)
+                    break
+            if accepted is not None:
+                moving = mv
                 break
         updates += 1
         if accepted is None:
@@ -321,11 +350,11 @@ class _SideSearch:
         m, c, margin = self.m, self.c, self.margin
         full = np.vstack([self.virtual, cand.nodes])
         bends = deflection_angles(full)
-        lo, hi = max(m - 1, 0), min(m + 1, len(bends) - 1)
+        lo, hi = max(m - 1, 0), min(max(m, c) + 1, len(bends) - 1)
         if not np.all(bends[lo : hi + 1] <= self.max_bend + 1e-9):
             return False
-        for cc in sorted({c, m}):
-            if 0 <= cc <= c and cc < len(cand.nodes) - 1:
+        for cc in range(max(m - 1, 0), c + 1):  # (T_{m-1} is tested first, in first())
+            if cc < len(cand.nodes) - 1:
                 t = (self.virtual if cc == 0 else cand.nodes[cc - 1], *cand.nodes[cc : cc + 2])
                 v = self.checker.corner(*t, last=cc == len(cand.nodes) - 2, threshold=margin,
                                         cutoff=margin)  # fmt: skip
@@ -346,6 +375,12 @@ class _SideSearch:
             )
             alive = behind >= margin
         if not alive.any():
+            return None
+        if c > m:  # a node before the corner moved (backtrack): candidate by candidate
+            for s in np.flatnonzero(alive):
+                for v in range(V):
+                    if self._passes(self.candidate(ax, int(s) + 1, v)):
+                        return int(s) + 1, v
             return None
         before = self.virtual if m == 1 else nodes[m - 2]
         shift = new_m - nodes[m]
@@ -403,27 +438,76 @@ def get_checker(problem) -> SceneClearance:
     return SceneClearance(problem.scene, robot.link_length, robot.link_radius).build()
 
 
+@dataclass(frozen=True)
+class GeometricPlusOptions(GeometricOptions):
+    """:class:`GeometricOptions` of ``geometric+``: Algorithm 1 with what its rules allow
+    beyond the printed version (issue 18's study of the failures on tight gaps, where
+    every failure was "no rotation of T_c clears it").
+
+    Defaults differ from ``geometric`` in five fields: ``backtrack = 2`` (rotate one of the
+    two nodes before the corner when the corner's own node cannot clear it),
+    ``lookahead = 1`` with ``lookahead_search = 5`` (eq. (14)'s target ``T_{c+q}`` from
+    the very next node on, so a detour rejoins the reference as soon as it can),
+    ``reference_clearance = 0.005`` m (the reference keeps ``d_w + 5 mm``, so its nodes
+    start outside the obstacles' reach) and ``restarts = 3`` (up to three more
+    references from other seeds when Algorithm 1 fails).
+    """
+
+    backtrack: int = option(2, ge=0, le=100)
+    lookahead: int = option(1, ge=1, le=100)
+    lookahead_search: int = option(5, ge=0, le=100)
+    reference_clearance: float | None = option(0.005, ge=0.0, le=MAX_MARGIN, unit="m", kind=float)
+    restarts: int = option(3, ge=0, le=100)
+
+
 def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
     """Plan the reference, then Algorithm 1; see the module docstring."""
-    opts = as_options(GeometricOptions, options, "methods.geometric")
+    return _solve(problem, as_options(GeometricOptions, options, "methods.geometric"), seed)
+
+
+def solve_geometric_plus(problem, options=None, seed: int = 0) -> PathPlan:
+    """``geometric+``: Algorithm 1 with :class:`GeometricPlusOptions`."""
+    opts = as_options(GeometricPlusOptions, options, "methods.geometric+")
+    return _solve(problem, opts, seed)
+
+
+def _solve(problem, opts: GeometricOptions, seed: int) -> PathPlan:
+    """Reference, then Algorithm 1, again from another reference on a failure
+    (``restarts``)."""
+    ref_spec = problem.task.reference
+    tries = opts.restarts + 1 if ref_spec.kind == "planner" else 1
+    timings = {"reference_s": 0.0, "build_s": 0.0, "solve_s": 0.0}
+    plan = None
+    for attempt in range(tries):
+        plan = _solve_once(problem, opts, seed, attempt, timings)
+        plan.stats["references"] = attempt + 1
+        if plan.status is Status.SUCCESS:
+            break
+    return plan
+
+
+def _solve_once(problem, opts: GeometricOptions, seed: int, attempt: int, timings) -> PathPlan:
     robot = problem.robot
     ref_spec = problem.task.reference
     planner_opts = None
     if ref_spec.kind == "planner":
+        clearance = opts.reference_clearance
         planner_opts = PlannerOptions(
             planner=ref_spec.planner,
             time_limit=ref_spec.time_limit,
-            seed=seed,
+            # each restart's seeds after those the planner itself may try
+            seed=seed + attempt * PlannerOptions().attempts,
             range=ref_spec.range,
             slack_links=opts.slack_links,
+            margin=0.0 if clearance is None else robot.link_radius + clearance,
         )
     ref = reference_curve(problem, planner_opts)
-    timings = {"reference_s": ref.planning_time_s}
+    timings["reference_s"] += ref.planning_time_s
     if not ref.ok:
         return PathPlan(None, Status.INFEASIBLE, f"no reference: {ref.message}", timings=timings)
     t0 = time.perf_counter()
     checker = get_checker(problem)
-    timings["build_s"] = time.perf_counter() - t0
+    timings["build_s"] += time.perf_counter() - t0
     t0 = time.perf_counter()
     path = discretize(ref.curve, robot.link_length, end=problem.task.goal)
     fixed = int(round(ref.stats.get("straight_entry_m", 0.0) / robot.link_length))
@@ -436,8 +520,8 @@ def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
         opts,
         fixed=fixed,
     )
-    elapsed = time.perf_counter() - t0
-    timings["solve_s"] = elapsed
+    timings["solve_s"] += time.perf_counter() - t0
+    elapsed = timings["solve_s"]
     stats = {
         "updates": info["updates"],
         "envelope_checks": info["checks"],
@@ -480,4 +564,13 @@ register_method(
     solve_geometric,
     color="#1f77b4",
     summary="the paper's Algorithm 1: 3DSE checks with node rotations and eq. (14)",
+)
+register_method(
+    "geometric+",
+    "traverse",
+    GeometricPlusOptions,
+    solve_geometric_plus,
+    color="#aec7e8",
+    summary="Algorithm 1 with backtracking, eq. (14) from the next node, a reference clear "
+    "of d_w, and restarts",
 )
