@@ -79,11 +79,11 @@ __all__ = ["Measurement", "run_benchmarks", "format_report", "SECTIONS", "DEFAUL
 
 SECTIONS = (
     "kinematics", "envelope", "clearance", "methods", "scan", "timing", "table_iii", "cache",
-    "batch", "reach", "receding",
+    "batch", "reach", "receding", "families",
 )  # fmt: skip
 
 #: sections of a run without ``--only`` (``reach`` and ``receding`` take minutes)
-DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s not in ("reach", "receding"))
+DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s not in ("reach", "receding", "families"))
 
 #: the generated reach problems of the ``reach`` section (quick: one member, 10 targets)
 REACH_FAMILY = "rows?n=5&rows=2..4&gap=1.2..1.6&targets=50&seed=0"
@@ -682,6 +682,46 @@ def bench_receding(repeats: int) -> list[Measurement]:
     return out + bench_point_clouds(quick)
 
 
+#: the generated traverse families of the ``families`` section (issue 18): the 50-problem
+#: family of tight gaps (cylinders + plates), wider gaps, and the events family with its
+#: final scene known from the start; quick: three members each
+TRAVERSE_FAMILIES = (
+    "cylinders?n=25&gap=1.1..1.6&seed=0",
+    "plates?n=25&gap=1.1..1.6&seed=100",
+    "cylinders?n=10&gap=1.6..2.2&seed=200",
+    "plates?n=10&gap=1.6..2.2&seed=300",
+    "events?n=10&gap=1.3..1.6&seed=0",
+)
+
+
+def bench_families(repeats: int) -> list[Measurement]:
+    """``geometric`` and ``geometric+`` on every generated traverse family: certified
+    successes and the solve time (reference excluded) per method and family."""
+    from hrm_opt.methods.solve import solve
+    from hrm_opt.problem.families import family_problems, parse_family
+
+    quick = repeats < 5
+    out = []
+    for spec in TRAVERSE_FAMILIES:
+        if quick:
+            spec = spec.replace("n=25", "n=3").replace("n=10", "n=3")
+        problems = family_problems(spec)
+        if parse_family(spec).kind == "events":
+            problems = [p.known_from_start() for p in problems]
+        for method in ("geometric", "geometric+"):
+            times, certified, references = [], 0, []
+            for p in problems:
+                r = solve(p, method)
+                certified += r.success
+                times.append(r.timings.get("solve_s", math.nan))
+                references.append(r.stats.get("references", 1))
+            n = len(problems)
+            out.append(_stats("families", f"{method} on {spec} (solve, excl. reference)", times,
+                              None, certified=f"{certified}/{n}", certified_rate=certified / n,
+                              references_median=float(np.median(references))))  # fmt: skip
+    return out
+
+
 def bench_point_clouds(quick: bool = False) -> list[Measurement]:
     """The point-cloud problems: each method certified against the cloud, measured
     against the true posts or blades (part of the ``receding`` section)."""
@@ -738,6 +778,7 @@ _RUNNERS = {
     "batch": bench_batch,
     "reach": bench_reach,
     "receding": bench_receding,
+    "families": bench_families,
 }
 
 

@@ -6,9 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hrm_opt import family_problems, load_problem
+from hrm_opt import family_problems, load_problem, solve
 from hrm_opt.methods.traverse import geometric
-from hrm_opt.methods.traverse.geometric import _SideSearch, solve_geometric
+from hrm_opt.methods.traverse.geometric import (
+    _SideSearch,
+    solve_geometric,
+    solve_geometric_plus,
+)
 from hrm_opt.result import Status
 
 
@@ -67,3 +71,39 @@ def test_paper_cylinders_is_solved_with_updates():
     assert plan.stats["updates"] >= 1
     gaps = np.linalg.norm(np.diff(plan.path.nodes, axis=0), axis=1)
     np.testing.assert_allclose(gaps, plan.path.link_length, atol=1e-9)
+
+
+# ------------------------------------------------------------------ geometric+
+def _cylinders_s19():
+    problem = family_problems("cylinders?n=25&gap=1.1..1.6&seed=0")[19]
+    assert problem.name == "cylinders_s19_g1p22"
+    return problem
+
+
+def test_geometric_plus_keeps_the_printed_path_where_the_printed_rule_clears():
+    problem = load_problem("paper_cylinders")
+    printed = solve_geometric(problem)
+    plus = solve_geometric_plus(problem)
+    assert printed.status is plus.status is Status.SUCCESS
+    assert np.array_equal(printed.path.nodes, plus.path.nodes)
+    assert plus.stats["rule"] == "printed"
+
+
+def test_backtracking_clears_a_gap_that_rotating_the_corner_node_alone_cannot():
+    """cylinders_s19 of the 50-problem family: with the same reference, eq. (14) variants
+    and no restarts, rotating T_c alone fails; rotating a node before it clears it."""
+    problem = _cylinders_s19()
+    base = {"printed_first": False, "restarts": 0}
+    alone = solve_geometric_plus(problem, {**base, "backtrack": 0})
+    assert alone.status is Status.FAILED and "no rotation of" in alone.message
+    back = solve_geometric_plus(problem, {**base, "backtrack": 2})
+    assert back.status is Status.SUCCESS, back.message
+    cert = solve(problem, "geometric+", options={**base, "backtrack": 2})
+    assert cert.success, cert.message  # and the certifier agrees
+
+
+def test_geometric_plus_plans_the_reference_clear_of_the_links():
+    problem = _cylinders_s19()
+    plan = solve_geometric_plus(problem, {"printed_first": False, "restarts": 0})
+    clearance = min(o.signed_distance(plan.reference).min() for o in problem.scene.obstacles)
+    assert clearance >= problem.robot.link_radius + 0.005 - 1e-9

@@ -213,6 +213,16 @@ EXPECTED = {
     "s_slot/sqp": (S, 0.008625106384591776, "SQP: converged"),
     "s_slot/receding": (S, 0.008624266459760006, "102 windows re-optimised"),
     "zigzag_plates/geometric": (S, 0.007089947946771356, "Algorithm 1: 1 node update(s)"),
+    # geometric+ (issue 18): the printed rule's path wherever it clears; on s_slot, where
+    # it fails, the plus rules on the second reference
+    "blade_row/geometric+": (S, 0.028102496759066647, "Algorithm 1: 0 node update(s)"),
+    "blade_row_pointcloud/geometric+": (S, 0.028102496759066647, "Algorithm 1: 0 node update"),
+    "moved_post/geometric+": (C, -0.020617694277313185, "link_6_0 vs obstacle 'post_b0'"),
+    "paper_cylinders/geometric+": (S, 0.008740594721118176, "Algorithm 1: 3 node update(s)"),
+    "paper_cylinders_scan/geometric+": (S, 0.013133570795693146, "Algorithm 1: 6 node update"),
+    "paper_sine/geometric+": (S, INF, "Algorithm 1: 0 node update(s)"),
+    "s_slot/geometric+": (S, 0.006907073493869522, "(geometric+ rules, reference 2): 4 node"),
+    "zigzag_plates/geometric+": (S, 0.007089947946771356, "Algorithm 1: 1 node update(s)"),
     "zigzag_plates/inflation": (C, -0.0005318745284256735, "link_8_0 vs obstacle 'plate_b_ym'"),
     "zigzag_plates/nlp": (S, 0.007409192975442999, "IPOPT: Solve_Succeeded"),
     "zigzag_plates/pipeline": (S, 0.001943463374026557, "pipeline of radius 53.6 mm is clear"),

@@ -42,6 +42,7 @@ keeps (a test runs both).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -449,8 +450,17 @@ class GeometricPlusOptions(GeometricOptions):
     ``lookahead = 1`` with ``lookahead_search = 5`` (eq. (14)'s target ``T_{c+q}`` from
     the very next node on, so a detour rejoins the reference as soon as it can),
     ``reference_clearance = 0.005`` m (the reference keeps ``d_w + 5 mm``, so its nodes
-    start outside the obstacles' reach) and ``restarts = 3`` (up to three more
+    start outside the obstacles' reach; where no passage is that wide, the reference is
+    planned without clearance) and ``restarts = 3`` (up to three more
     references from other seeds when Algorithm 1 fails).
+
+    Attributes
+    ----------
+    printed_first : bool
+        Run the printed rule (``geometric``'s defaults, with this ``margin`` and
+        ``slack_links``) first and keep its path when it clears; the rules above only
+        where it fails. So ``geometric+`` solves whatever ``geometric`` solves, with the
+        same path. Default True.
     """
 
     backtrack: int = option(2, ge=0, le=100)
@@ -458,6 +468,7 @@ class GeometricPlusOptions(GeometricOptions):
     lookahead_search: int = option(5, ge=0, le=100)
     reference_clearance: float | None = option(0.005, ge=0.0, le=MAX_MARGIN, unit="m", kind=float)
     restarts: int = option(3, ge=0, le=100)
+    printed_first: bool = option(True)
 
 
 def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
@@ -477,10 +488,22 @@ def _solve(problem, opts: GeometricOptions, seed: int) -> PathPlan:
     ref_spec = problem.task.reference
     tries = opts.restarts + 1 if ref_spec.kind == "planner" else 1
     timings = {"reference_s": 0.0, "build_s": 0.0, "solve_s": 0.0}
+    if getattr(opts, "printed_first", False):
+        printed = GeometricOptions(margin=opts.margin, slack_links=opts.slack_links)
+        plan = _solve_once(problem, printed, seed, 0, timings)
+        plan.stats["references"] = 1
+        plan.stats["rule"] = "printed"
+        if plan.status is Status.SUCCESS:
+            return plan
     plan = None
     for attempt in range(tries):
         plan = _solve_once(problem, opts, seed, attempt, timings)
         plan.stats["references"] = attempt + 1
+        plus = isinstance(opts, GeometricPlusOptions)
+        plan.stats["rule"] = "plus" if plus else "printed"
+        if plus:
+            what = f"Algorithm 1 (geometric+ rules, reference {attempt + 1}):"
+            plan = dataclasses.replace(plan, message=plan.message.replace("Algorithm 1:", what, 1))
         if plan.status is Status.SUCCESS:
             break
     return plan
@@ -503,6 +526,11 @@ def _solve_once(problem, opts: GeometricOptions, seed: int, attempt: int, timing
         )
     ref = reference_curve(problem, planner_opts)
     timings["reference_s"] += ref.planning_time_s
+    if not ref.ok and planner_opts is not None and planner_opts.margin > 0:
+        # no passage keeps that clearance: the printed reference (no inflation)
+        planner_opts = dataclasses.replace(planner_opts, margin=0.0)
+        ref = reference_curve(problem, planner_opts)
+        timings["reference_s"] += ref.planning_time_s
     if not ref.ok:
         return PathPlan(None, Status.INFEASIBLE, f"no reference: {ref.message}", timings=timings)
     t0 = time.perf_counter()
