@@ -39,11 +39,10 @@ def _module(name: str, source: str):
 
 
 def old_geometric(rev: str):
-    show = lambda path: (
-        subprocess.run(  # noqa: E731
-            ["git", "show", f"{rev}:{path}"], cwd=ROOT, check=True, capture_output=True, text=True
-        ).stdout
-    )
+    def show(path: str) -> str:
+        cmd = ["git", "show", f"{rev}:{path}"]
+        return subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True).stdout
+
     tracking = _module("old_tracking", show("hrm_opt/geometry/tracking.py"))
     src = show("hrm_opt/methods/traverse/geometric.py")
     src = src.replace(
@@ -94,9 +93,11 @@ def main() -> int:
             ta.append(old.solve_geometric(p, None, 0).solve_time_s)
             tb.append(new.solve_geometric(p, None, 0).solve_time_s)
         ta, tb = 1e3 * np.array(ta), 1e3 * np.array(tb)
+
         def q(t):
             lo, hi = np.percentile(t, 25), np.percentile(t, 75)
             return f"{np.median(t):.1f} ms (IQR {lo:.1f}-{hi:.1f})"
+
         print(f"{name}: {args.old} {q(ta)}, now {q(tb)}, ratio {np.median(tb) / np.median(ta):.2f}")
     return 0 if equal == len(problems) else 1
 
