@@ -445,8 +445,9 @@ def bench_batch(repeats: int) -> list[Measurement]:
 def table_iii_rows(report: dict) -> list[dict]:
     """The Table III cells of a benchmark report as plain rows (``--json`` writes them
     under ``"table_iii"``): ``method``, ``protocol``, ``limit_deg``, ``D_mm``,
-    ``iterations_median``, ``iterations_p95``, ``time_median_ms``, ``success_rate``
-    (and, for the heuristic, ``paper_iterations`` and ``paper_met``)."""
+    ``iterations_median``, ``iterations_p95``, ``time_median_ms``, ``success_rate``,
+    ``limit_shape`` (the reading of eq. (16): ``cone``, or ``box`` for the heuristic's
+    per-angle rows) and, for the heuristic, ``paper_iterations`` and ``paper_met``."""
     rows = []
     for m in report["measurements"]:
         if m["section"] != "table_iii":
@@ -454,6 +455,7 @@ def table_iii_rows(report: dict) -> list[dict]:
         e = m["extra"]
         row = {k: e[k] for k in ("method", "protocol", "limit_deg", "D_mm", "iterations_median",
                                  "iterations_p95")}  # fmt: skip
+        row["limit_shape"] = e.get("limit_shape", "cone")
         row["time_median_ms"] = m["median_ms"]
         row["success_rate"] = e["success"]
         if "paper_iterations" in e:
@@ -463,7 +465,8 @@ def table_iii_rows(report: dict) -> list[dict]:
 
 
 def bench_table_iii(repeats: int, protocols=("paper", "same-limit")) -> list[Measurement]:
-    """Table III for the heuristic, ``qp`` and ``nlp`` under each target protocol
+    """Table III for the heuristic (both readings of eq. (16), cone and per-angle box),
+    ``qp`` and ``nlp`` under each target protocol
     (:data:`~hrm_opt.methods.scan.table_iii.PROTOCOLS`): 200 targets per cell (20 quick).
     Iterations and times are over the converged solves; the heuristic's cells are
     compared with the paper's counts (:func:`paper_cell_met`)."""
@@ -471,13 +474,15 @@ def bench_table_iii(repeats: int, protocols=("paper", "same-limit")) -> list[Mea
 
     n = 200 if repeats > 3 else 20
     out = []
+    runs = [("heuristic", "cone"), ("heuristic", "box"), ("qp", "cone"), ("nlp", "cone")]
     for protocol in protocols:
-        for method in ("heuristic", "qp", "nlp"):
-            for row in table_iii(method, n_targets=n, protocol=protocol):
+        for method, shape in runs:
+            for row in table_iii(method, n_targets=n, protocol=protocol, limit_shape=shape):
                 tol, lim = row["tolerance_m"], row["limit_deg"]
                 extra = {
                     "method": method,
                     "protocol": protocol,
+                    "limit_shape": shape,
                     "limit_deg": lim,
                     "D_mm": tol * 1e3,
                     "success": row["success_rate"],
@@ -490,7 +495,8 @@ def bench_table_iii(repeats: int, protocols=("paper", "same-limit")) -> list[Mea
                     extra["paper_iterations"] = paper
                     extra["paper_met"] = paper_cell_met(row["iterations_median"], paper)
                 nan = math.nan
-                name = f"{method} ({protocol}), D = {tol * 1e3:g} mm, limit {lim:g} deg"
+                what = method if shape == "cone" else f"{method}, per-angle box"
+                name = f"{what} ({protocol}), D = {tol * 1e3:g} mm, limit {lim:g} deg"
                 out.append(Measurement("table_iii", name, row["time_median_ms"], nan, nan, nan,
                                        nan, n, None, extra))  # fmt: skip
     return out

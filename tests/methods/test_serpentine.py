@@ -416,6 +416,7 @@ def test_table_iii_small():
         "time_median_ms",
         "time_p95_ms",
         "protocol",
+        "limit_shape",
     }
     for row in rows:
         assert set(row) == keys
@@ -457,3 +458,53 @@ def test_table_iii_paper_protocol_reproduces_the_papers_counts():
     assert not np.allclose(table_targets("same-limit", 5, 20, 2, 0, 0.1285, 8), a)
     with pytest.raises(BadInputError, match="protocol"):
         table_targets("mine", 5, 20, 2, 0, 0.1285, 8)
+
+
+# ------------------------------------------------------- per-angle reading of eq. (16)
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), limit_deg=st.sampled_from([20.0, 40.0, 60.0]))
+def test_the_box_reading_keeps_every_joint_angle_within_the_limit(seed, limit_deg):
+    """limit_shape='box': every output has links of L and both angles of every joint
+    (frames carried from the base, box_angles) within the limit; the box holds the cone,
+    so a configuration bent within the cone reads as within the box."""
+    from hrm_opt.methods.scan.serpentine import box_angles
+
+    L, n, lim = 0.1285, 8, math.radians(limit_deg)
+    rng = np.random.default_rng(seed)
+    cone = sample_configurations(3, np.full(n, lim), L, rng=rng)
+    assert np.all(np.abs(box_angles(cone[0])) <= lim + 1e-12)
+    straight = np.column_stack([L * np.arange(n + 1), np.zeros(n + 1), np.zeros(n + 1)])
+    target = rng.uniform(-0.5, 0.9, 3)
+    r = serpentine_ik(straight, target, L, lim, options=SerpentineOptions(limit_shape="box"))
+    np.testing.assert_allclose(np.linalg.norm(np.diff(r.nodes, axis=0), axis=1), L, atol=1e-12)
+    assert np.all(np.abs(box_angles(r.nodes)) <= lim + 1e-12)
+    if r.success:
+        assert np.linalg.norm(r.nodes[-1] - target) <= 1e-6
+
+
+def test_box_angles_of_a_known_chain():
+    """A first link turned by a = 0.3 about z and then b = -0.2 about the turned y: the
+    joint reads (0.3, -0.2); straight links after it read (0, 0)."""
+    from hrm_opt.methods.scan.serpentine import box_angles
+
+    L, a, b = 0.1, 0.3, -0.2
+    u = np.array([math.cos(b) * math.cos(a), math.cos(b) * math.sin(a), math.sin(b)])
+    # the base frame of heading +x: f2 = unit(x cross e_y) = +z, f3 = x cross z = -y
+    f1, f2, f3 = np.eye(3)[0], np.array([0.0, 0.0, 1.0]), np.array([0.0, -1.0, 0.0])
+    d = u[0] * f1 + u[1] * f2 + u[2] * f3
+    nodes = np.array([np.zeros(3), L * d, 2 * L * d])
+    np.testing.assert_allclose(box_angles(nodes), [[a, b], [0.0, 0.0]], atol=1e-12)
+
+
+def test_the_box_reading_takes_position_targets_and_the_serial_solver_only():
+    from hrm_opt.exceptions import BadInputError
+
+    L, n = 0.1285, 4
+    straight = np.column_stack([L * np.arange(n + 1), np.zeros(n + 1), np.zeros(n + 1)])
+    box = SerpentineOptions(limit_shape="box")
+    with pytest.raises(BadInputError, match="position targets only"):
+        serpentine_ik(straight, [0.4, 0.1, 0.0], L, 1.0, tip_direction=[1, 0, 0], options=box)
+    with pytest.raises(BadInputError, match="cone reading only"):
+        serpentine_ik_batch(straight[None], np.array([[0.4, 0.1, 0.0]]), L, 1.0, options=box)
+    with pytest.raises(BadInputError):
+        SerpentineOptions(limit_shape="sphere")

@@ -35,6 +35,21 @@ keeps the rounding of ``p`` below ~1e-11. The output of every solve is therefore
 valid configuration: link lengths ``L`` (to rounding), base node untouched, every bend
 within its limit (measured excess <= 2e-15 rad).
 
+The per-angle reading (``limit_shape="box"``)
+---------------------------------------------
+Eq. (16) is printed for ``theta_i, i in {1..16}``: sixteen angles for eight universal
+joints, so it may also be read as a bound on each of a joint's two angles. A chain of
+points carries no frames, so this reading carries one along it: the base frame is
+``(h, p, h x p)`` with ``p`` the deterministic perpendicular of ``h`` (as above); a joint
+with incoming frame ``(f1, f2, f3)`` sends its link along
+``cos b (cos a f1 + sin a f2) + sin b f3`` (first ``a`` about ``f3``, then ``b`` about
+the turned ``f2``), and the next frame is the turned one. The backward pass clips
+``a = atan2(u.f2, u.f1)`` and ``b = asin(u.f3)`` of each new direction ``u`` to
+``[-limit_j, limit_j]``, so every output satisfies the box exactly. The forward pass
+(no frames there) uses the cone that circumscribes the box, half-angle
+``acos(cos^2 limit_j)``. A cone of half-angle ``limit_j`` lies inside the box, so the box
+admits more configurations; Table III under both readings is in BENCHMARKS.md.
+
 Cone convention of the forward pass (the finding behind the default)
 --------------------------------------------------------------------
 With ``SerpentineOptions.forward_cones`` the forward pass also projects the direction
@@ -138,6 +153,7 @@ from hrm_opt.ranges import check_ranges, option
 from hrm_opt.result import Status
 
 __all__ = [
+    "LIMIT_SHAPES",
     "SerpentineOptions",
     "SerpentineResult",
     "bend_limits",
@@ -156,6 +172,8 @@ _PERP_EPS = 1e-5
 _LENGTH_TOL = 1e-6
 #: number of target halvings tried when an update collides
 _MAX_HALVINGS = 5
+#: readings of eq. (16) (``SerpentineOptions.limit_shape``)
+LIMIT_SHAPES = ("cone", "box")
 
 
 @dataclass(frozen=True)
@@ -179,6 +197,12 @@ class SerpentineOptions:
         Default 20; range [0, 1000000].
     stall_ratio : float
         Required error reduction factor per window. Default 0.9; range (0, 1].
+    limit_shape : str
+        How eq. (16) bounds a joint: ``"cone"`` (default), its bend ``theta_j`` within
+        the limit; ``"box"``, each of the universal joint's two angles within it (the
+        printed ``theta_i, i in {1..16}`` for 8 joints), in a frame carried along the
+        chain from the base (see the module docstring). ``"box"`` takes position
+        targets only and :func:`serpentine_ik` only.
     """
 
     tolerance: float = option(1e-6, gt=0.0, le=0.1, unit="m")
@@ -186,6 +210,7 @@ class SerpentineOptions:
     forward_cones: bool = option(True)
     stall_window: int = option(20, ge=0, le=1000000)
     stall_ratio: float = option(0.9, gt=0.0, le=1.0)
+    limit_shape: str = option("cone", choices=LIMIT_SHAPES)
 
     def __post_init__(self) -> None:
         check_ranges(self)
@@ -523,8 +548,51 @@ def _cap2(ux, uy, uz, ax, ay, az, ca, sa, cla, dx, dy, dz, cb, sb, clb):
     return pax, pay, paz
 
 
-def _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd):
-    """One forward + backward pass on node lists; returns new lists, tip error, dir ok."""
+def _box_frame(h):
+    """The base frame ``(f1, f2, f3)`` of the per-angle reading: ``(h, p, h x p)``."""
+    ax, ay, az = h
+    px, py, pz = _perp(ax, ay, az)
+    return (ax, ay, az), (px, py, pz), (ay * pz - az * py, az * px - ax * pz, ax * py - ay * px)
+
+
+def _box_step(ux, uy, uz, f1, f2, f3, lim):
+    """Clip the joint angles of direction ``u`` in frame ``(f1, f2, f3)`` to ``lim``;
+    returns the clipped direction and the next frame."""
+    x = ux * f1[0] + uy * f1[1] + uz * f1[2]
+    y = ux * f2[0] + uy * f2[1] + uz * f2[2]
+    z = ux * f3[0] + uy * f3[1] + uz * f3[2]
+    a = min(max(math.atan2(y, x), -lim), lim)
+    b = min(max(math.asin(min(max(z, -1.0), 1.0)), -lim), lim)
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+    g = (ca * f1[0] + sa * f2[0], ca * f1[1] + sa * f2[1], ca * f1[2] + sa * f2[2])
+    n2 = (-sa * f1[0] + ca * f2[0], -sa * f1[1] + ca * f2[1], -sa * f1[2] + ca * f2[2])
+    n1 = (cb * g[0] + sb * f3[0], cb * g[1] + sb * f3[1], cb * g[2] + sb * f3[2])
+    n3 = (-sb * g[0] + cb * f3[0], -sb * g[1] + cb * f3[1], -sb * g[2] + cb * f3[2])
+    return n1, (n1, n2, n3)
+
+
+def box_angles(nodes: np.ndarray, heading: Sequence[float] = (1.0, 0.0, 0.0)) -> np.ndarray:
+    """The two angles ``(a_j, b_j)`` of every joint under the per-angle reading of eq. (16)
+    (frames carried from the base, see the module docstring), ``(N, 2)`` [rad]."""
+    P = np.asarray(nodes, dtype=float)
+    f1, f2, f3 = _box_frame(tuple(_unit3(heading, "heading").tolist()))
+    out = np.empty((len(P) - 1, 2))
+    for i in range(1, len(P)):
+        u = P[i] - P[i - 1]
+        ux, uy, uz = (u / np.linalg.norm(u)).tolist()
+        x = ux * f1[0] + uy * f1[1] + uz * f1[2]
+        y = ux * f2[0] + uy * f2[1] + uz * f2[2]
+        z = ux * f3[0] + uy * f3[1] + uz * f3[2]
+        out[i - 1] = math.atan2(y, x), math.asin(min(max(z, -1.0), 1.0))
+        _, (f1, f2, f3) = _box_step(ux, uy, uz, f1, f2, f3, math.pi)
+    return out
+
+
+def _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd, box=None):
+    """One forward + backward pass on node lists; returns new lists, tip error, dir ok.
+
+    ``box``: the per-angle limits [rad] (then ``C``, ``S`` are the circumscribing cones
+    of the forward pass and the backward pass clips the joint angles)."""
     N = len(X) - 1
     tiny = 1e-12 * L
     QX = [0.0] * (N + 1)
@@ -582,6 +650,26 @@ def _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd):
     NZ = [rz] + [0.0] * N
     ax, ay, az = h
     M = N if d is None else N - 1
+    if box is not None:  # the per-angle reading (position targets only)
+        frame = _box_frame(h)
+        for i in range(1, N + 1):
+            vx = QX[i] - rx
+            vy = QY[i] - ry
+            vz = QZ[i] - rz
+            n = math.sqrt(vx * vx + vy * vy + vz * vz)
+            if n > tiny:
+                ux, uy, uz = vx / n, vy / n, vz / n
+            else:
+                ux, uy, uz = frame[0]
+            (ux, uy, uz), frame = _box_step(ux, uy, uz, *frame, box[i - 1])
+            rx = rx + L * ux
+            ry = ry + L * uy
+            rz = rz + L * uz
+            NX[i] = rx
+            NY[i] = ry
+            NZ[i] = rz
+        ex, ey, ez = rx - tx, ry - ty, rz - tz
+        return NX, NY, NZ, math.sqrt(ex * ex + ey * ey + ez * ez), True
     for i in range(1, M + 1):
         vx = QX[i] - rx
         vy = QY[i] - ry
@@ -717,7 +805,20 @@ def serpentine_ik(
         raise BadInputError("must be a SerpentineOptions", field="options")
     if collides is not None and not callable(collides):
         raise BadInputError("must be callable or None", field="collides")
-    C, S, CL = _cone_tables(lim)
+    box = None
+    if options.limit_shape == "box":
+        if d is not None:
+            raise BadInputError(
+                "the per-angle reading (limit_shape='box') takes position targets only",
+                field="tip_direction",
+            )
+        box = np.minimum(lim, math.pi).tolist()
+        # the forward pass: the cones circumscribing the boxes, cos = cos(limit)^2
+        outer = np.where(lim < math.pi / 2, np.arccos(np.cos(np.minimum(lim, math.pi)) ** 2),
+                         math.pi)  # fmt: skip
+        C, S, CL = _cone_tables(outer)
+    else:
+        C, S, CL = _cone_tables(lim)
     tol = options.tolerance
     fwd = bool(options.forward_cones)
     W = int(options.stall_window)
@@ -735,12 +836,16 @@ def serpentine_ik(
     err = tip_err(X, Y, Z)
     if collides is not None and collides(P.copy()):
         return result(X, Y, Z, 0, err, False, "initial configuration nodes0 collides")
-    if err <= tol and _state_ok(X, Y, Z, L, CL, h, d):
+    if err <= tol and (
+        _state_ok(X, Y, Z, L, CL, h, d)
+        if box is None
+        else bool(np.all(np.abs(box_angles(P, h)) <= np.array(box)[:, None] + _ANGLE_SLACK))
+    ):
         return result(X, Y, Z, 0, err, True, "nodes0 already at the target")
     history = [err]
     since, prev_ok = 0, None  # the stall window restarts when the tip cone's state flips
     for it in range(1, options.max_iterations + 1):
-        NX, NY, NZ, new_err, ok = _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd)
+        NX, NY, NZ, new_err, ok = _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd, box)
         if prev_ok is not None and ok != prev_ok:
             since = it
         prev_ok = ok
@@ -751,7 +856,7 @@ def serpentine_ik(
                 f *= 0.5
                 NX, NY, NZ, _e, ok = _iterate(
                     X, Y, Z, cx + f * (tx - cx), cy + f * (ty - cy), cz + f * (tz - cz),
-                    L, C, S, CL, h, d, fwd,
+                    L, C, S, CL, h, d, fwd, box,
                 )  # fmt: skip
                 if not collides(np.array([NX, NY, NZ]).T):
                     break

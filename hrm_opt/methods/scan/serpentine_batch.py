@@ -273,6 +273,11 @@ def serpentine_ik_batch(
         if (nrm < 1e-12).any():
             raise BadInputError("must be non-zero", field="tip_direction")
         d = np.ascontiguousarray((D / nrm).T)
+    if options.limit_shape != "cone":
+        raise BadInputError(
+            "the batched solver implements the cone reading only; use serpentine_ik",
+            field="limit_shape",
+        )
     C, S, CL = _cone_tables(lim)
     tol = options.tolerance
     fwd = bool(options.forward_cones)

@@ -90,6 +90,7 @@ def table_iii(
     seed: int = 0,
     urdf=None,
     protocol: str = "same-limit",
+    limit_shape: str = "cone",
 ) -> list[dict]:
     """The paper's Table III grid for ``method`` in ``{"heuristic", "nlp", "qp"}``.
 
@@ -111,6 +112,10 @@ def table_iii(
         Fixed-base model (default ``models/urdf/hrm16.urdf``).
     protocol : str
         How the targets are drawn, one of :data:`PROTOCOLS` (default ``"same-limit"``).
+    limit_shape : str
+        The heuristic's reading of eq. (16), ``"cone"`` or ``"box"``
+        (:class:`~hrm_opt.methods.scan.serpentine.SerpentineOptions`); the optimisers
+        bound the bend (cone) only.
     """
 
     from hrm_opt.geometry.scene import Scene
@@ -118,9 +123,12 @@ def table_iii(
     from hrm_opt.robot.model import HRM
 
     if method == "heuristic":
-        return heuristic_table_iii(n_targets, tolerances, limits_deg, seed, protocol=protocol)
+        return heuristic_table_iii(n_targets, tolerances, limits_deg, seed, protocol=protocol,
+                                   limit_shape=limit_shape)  # fmt: skip
     if method not in ("nlp", "qp"):
         raise BadInputError(f"must be heuristic, nlp or qp, got {method!r}", field="method")
+    if limit_shape != "cone":
+        raise BadInputError(f"{method} bounds the bend (cone) only", field="limit_shape")
     if urdf is None:
         from hrm_opt.problem.shipped import shipped_urdf_path
 
@@ -142,7 +150,8 @@ def table_iii(
                 r = ik.solve(t, np.array([1.0, 0.0, 0.0]), q0)
                 its[j], ts[j] = r.iterations, r.time_s
                 ok[j] = r.success and float(np.max(robot.bend_angles(r.q) - lim)) <= 1e-6
-            rows.append({**table_row(tol, lim_deg, ok, its, ts), "protocol": protocol})
+            rows.append({**table_row(tol, lim_deg, ok, its, ts), "protocol": protocol,
+                         "limit_shape": "cone"})  # fmt: skip
     return rows
 
 
@@ -156,6 +165,7 @@ def heuristic_table_iii(
     *,
     forward_cones: bool = True,
     protocol: str = "same-limit",
+    limit_shape: str = "cone",
 ) -> list[dict]:
     """Reproduce the paper's Table III: iterations and time per solve vs ``D`` and limit.
 
@@ -182,13 +192,17 @@ def heuristic_table_iii(
         Cone convention (see :class:`SerpentineOptions`).
     protocol : str
         How the targets are drawn, one of :data:`PROTOCOLS` (default ``"same-limit"``).
+    limit_shape : str
+        Reading of eq. (16): ``"cone"`` (default) or ``"box"`` (per angle, see
+        :class:`SerpentineOptions`).
 
     Returns
     -------
     list of dict
         One row per (limit, tolerance), limits outer: ``tolerance_m``, ``limit_deg``,
         ``success_rate`` (fraction converged), ``iterations_median``,
-        ``iterations_p95``, ``time_median_ms``, ``time_p95_ms``, ``protocol``.
+        ``iterations_p95``, ``time_median_ms``, ``time_p95_ms``, ``protocol``,
+        ``limit_shape``.
         Iterations are over every target, converged or not (a target out of reach
         counts with the iterations it used).
     """
@@ -199,7 +213,8 @@ def heuristic_table_iii(
         lim = np.full(n_links, math.radians(lim_deg))
         targets = table_targets(protocol, n_targets, lim_deg, k, seed, link_length, n_links)
         for tol in tolerances:
-            opts = SerpentineOptions(tolerance=tol, forward_cones=forward_cones)
+            opts = SerpentineOptions(tolerance=tol, forward_cones=forward_cones,
+                                     limit_shape=limit_shape)  # fmt: skip
             its = np.empty(n_targets)
             ts = np.empty(n_targets)
             ok = np.empty(n_targets, dtype=bool)
@@ -209,7 +224,8 @@ def heuristic_table_iii(
                 ts[j] = time.perf_counter() - t0
                 its[j] = r.iterations
                 ok[j] = r.success
-            rows.append({**table_row(tol, lim_deg, ok, its, ts), "protocol": protocol})
+            rows.append({**table_row(tol, lim_deg, ok, its, ts), "protocol": protocol,
+                         "limit_shape": limit_shape})  # fmt: skip
     return rows
 
 
