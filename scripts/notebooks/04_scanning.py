@@ -113,6 +113,37 @@ print(f"cells within the target: paper protocol {cells_met} of 15, same-limit pr
     (
         "md",
         r"""
+**Cone or per angle?** Eq. (16) is printed for $\theta_i, i \in \{1..16\}$: sixteen angles for
+eight universal joints, so it may also bound each of a joint's two angles instead of its bend.
+`SerpentineOptions(limit_shape="box")` reads it that way (a frame carried along the chain; the
+backward pass clips both angles). The box holds the cone, so it admits more configurations.
+Below, the paper protocol's targets under both readings, at $D$ = 0.001 mm.
+""",
+    ),
+    (
+        "code",
+        """
+from hrm_opt.methods.scan.table_iii import heuristic_table_iii
+
+for shape in ("cone", "box"):
+    rows_s = heuristic_table_iii(n_targets=50, tolerances=(1e-6,), protocol="paper", limit_shape=shape)
+    print(f"{shape:>4}: " + "   ".join(f"{r['limit_deg']:.0f} deg: {r['iterations_median']:.0f} iterations, "
+                                     f"{100 * r['success_rate']:.0f} % reached" for r in rows_s))
+""",
+    ),
+    (
+        "md",
+        r"""
+The iteration counts hardly change, and the heuristic reaches slightly *fewer* targets with the
+box: clipping two angles in a turning frame jams the passes more often than projecting onto a
+cone (the forward pass, which has no frames, can only use the cone around the box). So the
+reading does not change Table III; the cone stays the default (200-target figures in
+BENCHMARKS.md).
+""",
+    ),
+    (
+        "md",
+        r"""
 **Table III as a figure.** Median iterations against $D$ for each bend limit (left three
 panels; the paper's heuristic as black crosses), and the median time per solve (right; run
 times of this machine, in Python).
