@@ -134,8 +134,8 @@ for shape in ("cone", "box"):
     (
         "md",
         r"""
-The iteration counts hardly change, and the heuristic reaches slightly *fewer* targets with the
-box: clipping two angles in a turning frame jams the passes more often than projecting onto a
+The iteration counts change by a few, and the heuristic reaches *fewer* targets with the box
+(on 200 targets: the same counts to within 2 and 2-8 % fewer reached): clipping two angles in a turning frame jams the passes more often than projecting onto a
 cone (the forward pass, which has no frames, can only use the cone around the box). So the
 reading does not change Table III; the cone stays the default (200-target figures in
 BENCHMARKS.md).
