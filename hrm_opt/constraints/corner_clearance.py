@@ -596,6 +596,12 @@ class SceneClearance:
         self._box_lo = scene.aabb_lower[ids] if ids else np.zeros((0, 3))
         self._box_hi = scene.aabb_upper[ids] if ids else np.zeros((0, 3))
 
+    @property
+    def has_meshes(self) -> bool:
+        """Whether the scene has obstacles given as surfaces (meshes, point clouds), whose
+        corners are refined one by one (costly)."""
+        return bool(self._meshes)
+
     def build(self) -> SceneClearance:
         """Build the numeric functions now (else on first use); returns ``self``."""
         for cc in (self.mid, self.end):

@@ -508,3 +508,14 @@ def test_the_box_reading_takes_position_targets_and_the_serial_solver_only():
         serpentine_ik_batch(straight[None], np.array([[0.4, 0.1, 0.0]]), L, 1.0, options=box)
     with pytest.raises(BadInputError):
         SerpentineOptions(limit_shape="sphere")
+
+
+def test_the_box_reading_converges_on_targets_the_cone_reaches():
+    """Targets of configurations bent within 60 deg (inside the 60 deg box): the box
+    reading converges on nearly all of them (BENCHMARKS: 97-98 % on 200)."""
+    L, n, lim = 0.1285, 8, math.radians(60.0)
+    targets = sample_configurations(40, np.full(n, lim), L, rng=7)[:, -1]
+    straight = np.column_stack([L * np.arange(n + 1), np.zeros(n + 1), np.zeros(n + 1)])
+    box = SerpentineOptions(limit_shape="box")
+    ok = sum(serpentine_ik(straight, t, L, lim, options=box).success for t in targets)
+    assert ok >= 36

@@ -62,7 +62,7 @@ from hrm_opt.methods.deadline import current_deadline
 from hrm_opt.methods.options import as_options
 from hrm_opt.methods.reference import PlannerOptions, reference_curve
 from hrm_opt.methods.registry import register_method
-from hrm_opt.ranges import MAX_MARGIN, check_ranges, option
+from hrm_opt.ranges import MAX_MARGIN, SEED_MAX, check_ranges, option
 from hrm_opt.result import Status
 from hrm_opt.robot.model import rotation_about
 
@@ -354,7 +354,9 @@ class _SideSearch:
         lo, hi = max(m - 1, 0), min(max(m, c) + 1, len(bends) - 1)
         if not np.all(bends[lo : hi + 1] <= self.max_bend + 1e-9):
             return False
-        for cc in range(max(m - 1, 0), c + 1):  # (T_{m-1} is tested first, in first())
+        # the printed rule's corners: T_c, and with a backtrack T_m .. T_c (the corner
+        # T_{m-1} behind the moved node is tested first, in first())
+        for cc in range(c if c <= m else m, c + 1):
             if cc < len(cand.nodes) - 1:
                 t = (self.virtual if cc == 0 else cand.nodes[cc - 1], *cand.nodes[cc : cc + 2])
                 v = self.checker.corner(*t, last=cc == len(cand.nodes) - 2, threshold=margin,
@@ -368,20 +370,40 @@ class _SideSearch:
         nodes, m, c, L, margin = self.nodes, self.m, self.c, self.L, self.margin
         S, V = self.options.max_rotations, len(self.variants)
         new_m = np.array([self.rotated(ax, n) for n in range(1, S + 1)])  # (S, 3)
-        alive = np.ones(S, dtype=bool)
-        if 0 <= m - 1 < c:  # the corner behind T'_m depends on the rotation only
-            prev = self.virtual if m == 1 else nodes[m - 2]
-            behind = self.checker.corners(
-                np.broadcast_to(prev, (S, 3)), np.broadcast_to(nodes[m - 1], (S, 3)), new_m, margin
+        # the corner behind T'_m depends on the rotation only: every step's at once, or,
+        # where corners are costly (meshes, point clouds), step by step as the printed
+        # loop reaches it
+        lazy = self.checker.has_meshes
+        behind_needed = 0 <= m - 1 < c
+        prev = self.virtual if m == 1 else nodes[m - 2]
+        alive, seen = None, {}
+        if behind_needed and not lazy:
+            S3 = (S, 3)
+            alive = self.checker.corners(
+                np.broadcast_to(prev, S3), np.broadcast_to(nodes[m - 1], S3), new_m, margin
             )
-            alive = behind >= margin
-        if not alive.any():
-            return None
+            alive = alive >= margin
+            if not alive.any():
+                return None
+
+        def behind_ok(s) -> bool:
+            if not behind_needed:
+                return True
+            if alive is not None:
+                return bool(alive[s])
+            if s not in seen:
+                v = self.checker.corner(prev, nodes[m - 1], new_m[s], threshold=margin,
+                                        cutoff=margin)  # fmt: skip
+                seen[s] = v.value >= margin
+            return seen[s]
+
         if c > m:  # a node before the corner moved (backtrack): candidate by candidate
-            for s in np.flatnonzero(alive):
+            for s in range(S):
+                if not behind_ok(s):
+                    continue
                 for v in range(V):
-                    if self._passes(self.candidate(ax, int(s) + 1, v)):
-                        return int(s) + 1, v
+                    if self._passes(self.candidate(ax, s + 1, v)):
+                        return s + 1, v
             return None
         before = self.virtual if m == 1 else nodes[m - 2]
         shift = new_m - nodes[m]
@@ -398,7 +420,7 @@ class _SideSearch:
             ahead, count = march_nodes_batch(curve, L, _AHEAD)
             batched[:, v] = (count == _AHEAD) & np.all(seg > 1e-12, axis=1)
             rows[:, v, 3:] = ahead[:, 1:3]
-        ok = alive[:, None] & np.where(batched, self._bends_ok(rows), True)
+        ok = np.where(batched, self._bends_ok(rows), True)
         # the corner being fixed: T_c = T'_m (c = m), or T_c = T_{m-1} (the straight entry)
         corner = rows[:, :, 1:4] if c == m else rows[:, :, 0:3]
         pending: list = []
@@ -415,10 +437,13 @@ class _SideSearch:
                 return int(s) + 1, int(v)
             return None
 
+        block = 1 if lazy else _CORNER_BLOCK
         for s, v in zip(*np.nonzero(ok), strict=True):  # in the printed order
+            if not behind_ok(int(s)):
+                continue
             if batched[s, v]:
                 pending.append((s, v))
-                if len(pending) < _CORNER_BLOCK:
+                if len(pending) < block:
                     continue
                 found = flush()
             else:
@@ -477,7 +502,13 @@ def solve_geometric(problem, options=None, seed: int = 0) -> PathPlan:
 
 
 def solve_geometric_plus(problem, options=None, seed: int = 0) -> PathPlan:
-    """``geometric+``: Algorithm 1 with :class:`GeometricPlusOptions`."""
+    """``geometric+``: Algorithm 1 with :class:`GeometricPlusOptions`.
+
+    The plan's ``timings`` (and ``solve_time_s``) add up every attempt (the printed rule's
+    and each reference's); ``stats`` describe the attempt returned, with ``rule``
+    (``"printed"`` or ``"plus"``) and ``references`` (which reference of that rule gave
+    it). The printed attempt uses ``geometric``'s defaults except ``margin`` and
+    ``slack_links``."""
     opts = as_options(GeometricPlusOptions, options, "methods.geometric+")
     return _solve(problem, opts, seed)
 
@@ -519,7 +550,7 @@ def _solve_once(problem, opts: GeometricOptions, seed: int, attempt: int, timing
             planner=ref_spec.planner,
             time_limit=ref_spec.time_limit,
             # each restart's seeds after those the planner itself may try
-            seed=seed + attempt * PlannerOptions().attempts,
+            seed=(seed + attempt * PlannerOptions().attempts) % (SEED_MAX + 1),
             range=ref_spec.range,
             slack_links=opts.slack_links,
             margin=0.0 if clearance is None else robot.link_radius + clearance,
