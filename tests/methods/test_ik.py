@@ -169,7 +169,8 @@ def test_from_the_straight_colliding_arm_through_posts_at_the_margin(robot, post
 
 
 TABLE_III_KEYS = {"tolerance_m", "limit_deg", "success_rate", "iterations_median",
-                  "iterations_p95", "time_median_ms", "time_p95_ms", "protocol"}  # fmt: skip
+                  "iterations_p95", "time_median_ms", "time_p95_ms", "protocol",
+                  "limit_shape"}  # fmt: skip
 
 
 def test_table_row_statistics_and_units():

@@ -202,7 +202,7 @@ class SerpentineOptions:
         the limit; ``"box"``, each of the universal joint's two angles within it (the
         printed ``theta_i, i in {1..16}`` for 8 joints), in a frame carried along the
         chain from the base (see the module docstring). ``"box"`` takes position
-        targets only and :func:`serpentine_ik` only.
+        targets only and :func:`serpentine_ik` only. One of: cone, box.
     """
 
     tolerance: float = option(1e-6, gt=0.0, le=0.1, unit="m")

@@ -481,6 +481,16 @@ class GeometricPlusOptions(GeometricOptions):
 
     Attributes
     ----------
+    backtrack : int
+        Default 2; range [0, 100].
+    lookahead : int
+        Default 1; range [1, 100].
+    lookahead_search : int
+        Default 5; range [0, 100].
+    reference_clearance : float or None
+        Default 0.005 m; range [0, 1] m.
+    restarts : int
+        Default 3; range [0, 100].
     printed_first : bool
         Run the printed rule (``geometric``'s defaults, with this ``margin`` and
         ``slack_links``) first and keep its path when it clears; the rules above only
@@ -629,7 +639,7 @@ register_method(
     "traverse",
     GeometricPlusOptions,
     solve_geometric_plus,
-    color="#aec7e8",
+    color="#393b79",
     summary="Algorithm 1 with backtracking, eq. (14) from the next node, a reference clear "
     "of d_w, and restarts",
 )
