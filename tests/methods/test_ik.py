@@ -178,7 +178,7 @@ def test_table_row_statistics_and_units():
     failed solve's iterations are its cap); times given in s, shown in ms."""
     row = table_row(1e-3, 60, [True, True, False, True], [3, 5, 300, 40],
                     [0.001, 0.002, 0.090, 0.010])  # fmt: skip
-    assert set(row) == TABLE_III_KEYS - {"protocol"}
+    assert set(row) == TABLE_III_KEYS - {"protocol", "limit_shape"}
     assert row["tolerance_m"] == 1e-3 and row["limit_deg"] == 60.0
     assert row["success_rate"] == 0.75
     assert row["iterations_median"] == 5.0
