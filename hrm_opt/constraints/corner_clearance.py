@@ -680,9 +680,7 @@ class SceneClearance:
         ``cutoff`` are evaluated, by the same piece functions as the fused call."""
         if not len(self._box_ids):
             return CornerValue(math.inf, None, -1)
-        lo, hi = Q.min(axis=0), Q.max(axis=0)
-        gap = np.maximum(np.maximum(self._box_lo - hi, lo - self._box_hi), 0.0)
-        bound = np.sqrt(np.sum(gap * gap, axis=1)) - self.r - rho
+        bound = self._bounds(Q[:, None], np.array([rho]))[0]
         near = bound < cutoff
         best = CornerValue(math.inf, None, -1)
         if not np.all(near):  # the skipped ones: their bound (at least ``cutoff``)
@@ -740,13 +738,7 @@ class SceneClearance:
         args = [np.vstack([t, np.repeat(t[-1:], B - n, axis=0)]).T for t in T]  # (3, B)
         sample = cc.evaluator(("sample_map", B), lambda: cc.sample.function.map(B))
         Q, rho_b = sample(*args)
-        Qn = Q.reshape(K, B, 3)[:, :n]
-        rho = rho_b.reshape(-1)[:n]
-        lo, hi = Qn.min(axis=0), Qn.max(axis=0)  # (n, 3) boxes of each corner's samples
-        gap = np.maximum(
-            np.maximum(self._box_lo[None] - hi[:, None], lo[:, None] - self._box_hi[None]), 0.0
-        )
-        bound = np.sqrt(np.sum(gap * gap, axis=2)) - self.r - rho[:, None]  # (n, obstacles)
+        bound = self._bounds(Q.reshape(K, B, 3)[:, :n], rho_b.reshape(-1)[:n])
         near = bound < cutoff
         out = np.where(near, np.inf, bound).min(axis=1)
         obstacles = self.scene.obstacles
@@ -774,6 +766,17 @@ class SceneClearance:
             return per_slot.map(_BATCH, [False, False, True, True], [False])
 
         return cc.evaluator(("pieces_map", cls.__name__, slots, _BATCH), build)
+
+    def _bounds(self, Q: np.ndarray, rho: np.ndarray) -> np.ndarray:
+        """Lower bounds ``(n, obstacles)`` [m] of the smallest piece of each analytic
+        obstacle at each of ``n`` corners (samples ``Q (K, n, 3)``, covers ``rho (n,)``):
+        the distance from the samples' box to the obstacle's box, minus ``d_w + rho``
+        (the smooth signed distances never undercut the true ones)."""
+        lo, hi = Q.min(axis=0), Q.max(axis=0)  # (n, 3)
+        gap = np.maximum(
+            np.maximum(self._box_lo[None] - hi[:, None], lo[:, None] - self._box_hi[None]), 0.0
+        )
+        return np.sqrt(np.sum(gap * gap, axis=2)) - self.r - rho[:, None]
 
     def _pieces(self, cc: CornerClearance, cls) -> Evaluator:
         """:meth:`CornerClearance.pieces` of an obstacle type, as numbers."""

@@ -650,26 +650,7 @@ def _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd, box=None):
     NZ = [rz] + [0.0] * N
     ax, ay, az = h
     M = N if d is None else N - 1
-    if box is not None:  # the per-angle reading (position targets only)
-        frame = _box_frame(h)
-        for i in range(1, N + 1):
-            vx = QX[i] - rx
-            vy = QY[i] - ry
-            vz = QZ[i] - rz
-            n = math.sqrt(vx * vx + vy * vy + vz * vz)
-            if n > tiny:
-                ux, uy, uz = vx / n, vy / n, vz / n
-            else:
-                ux, uy, uz = frame[0]
-            (ux, uy, uz), frame = _box_step(ux, uy, uz, *frame, box[i - 1])
-            rx = rx + L * ux
-            ry = ry + L * uy
-            rz = rz + L * uz
-            NX[i] = rx
-            NY[i] = ry
-            NZ[i] = rz
-        ex, ey, ez = rx - tx, ry - ty, rz - tz
-        return NX, NY, NZ, math.sqrt(ex * ex + ey * ey + ez * ez), True
+    frame = _box_frame(h) if box is not None else None  # the per-angle reading
     for i in range(1, M + 1):
         vx = QX[i] - rx
         vy = QY[i] - ry
@@ -681,7 +662,9 @@ def _iterate(X, Y, Z, tx, ty, tz, L, C, S, CL, h, d, fwd, box=None):
             uz = vz / n
         else:
             ux, uy, uz = ax, ay, az
-        if d is not None and i == M:
+        if frame is not None:  # position targets only: d is None, M = N
+            (ux, uy, uz), frame = _box_step(ux, uy, uz, *frame, box[i - 1])
+        elif d is not None and i == M:
             ux, uy, uz = _cap2(
                 ux, uy, uz, ax, ay, az, C[i - 1], S[i - 1], CL[i - 1],
                 dx, dy, dz, C[N - 1], S[N - 1], CL[N - 1],

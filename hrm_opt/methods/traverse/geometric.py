@@ -258,7 +258,7 @@ def update_nodes(
         moving = c if c > fixed else fixed + 1
         accepted = None
         for mv in range(moving, max(moving - options.backtrack, fixed + 1) - 1, -1):
-            search = _SideSearch(cur, c, mv, fixed, virtual, goal, max_bend, options, checker)
+            search = _SideSearch(cur, c, mv, virtual, goal, max_bend, options, checker)
             for ax in _axes(nodes, mv, p_obs):
                 found = search.first(ax)
                 if found is not None:
@@ -301,8 +301,8 @@ class _SideSearch:
     too short for the batched test (the path ends within ``T_{m+3}``) is tested that way
     too."""
 
-    def __init__(self, path, c, moving, fixed, virtual, goal, max_bend, options, checker):
-        self.path, self.nodes, self.k = path, path.nodes, path.k
+    def __init__(self, path, c, moving, virtual, goal, max_bend, options, checker):
+        self.nodes, self.k = path.nodes, path.k
         self.c, self.m = c, moving
         self.virtual, self.goal = virtual, goal
         self.max_bend, self.options, self.checker = max_bend, options, checker
@@ -405,11 +405,10 @@ class _SideSearch:
                     if self._passes(self.candidate(ax, s + 1, v)):
                         return s + 1, v
             return None
-        before = self.virtual if m == 1 else nodes[m - 2]
         shift = new_m - nodes[m]
         # per variant: the test's nodes T_{m-2} .. T_{m+2}, whether it is batched
         rows = np.empty((S, V, 5, 3))
-        rows[:, :, 0], rows[:, :, 1], rows[:, :, 2] = before, nodes[m - 1], new_m[:, None]
+        rows[:, :, 0], rows[:, :, 1], rows[:, :, 2] = prev, nodes[m - 1], new_m[:, None]
         batched = np.zeros((S, V), dtype=bool)
         for v, (qq, dx) in enumerate(self.variants):
             tail = self.tail(qq, dx, shift)  # (S, T, 3)
